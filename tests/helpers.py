@@ -1,0 +1,29 @@
+"""Shared helpers for the tests: tolerances from tolerances.toml and error measures."""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+_TOL = tomllib.loads((Path(__file__).parent / "tolerances.toml").read_text())
+
+
+def tol(key: str) -> float:
+    """A tolerance from tests/tolerances.toml, e.g. tol("direct.twin_rel")."""
+    section, name = key.split(".")
+    return float(_TOL[section][name])
+
+
+def rel_err(a, b) -> float:
+    """max over rows of |a - b| / |b| (vectors) or over elements (scalars)."""
+    a, b = np.asarray(a), np.asarray(b)
+    if a.ndim == 2:
+        return float(np.max(np.linalg.norm(a - b, axis=1) / np.linalg.norm(b, axis=1)))
+    return float(np.max(np.abs(a - b) / np.abs(b)))
+
+
+def measured_order(dts, errs) -> float:
+    """Least-squares slope of log(err) against log(dt)."""
+    return float(np.polyfit(np.log(dts), np.log(errs), 1)[0])
