@@ -25,6 +25,7 @@ from __future__ import annotations
 import time as _time
 from dataclasses import dataclass
 
+import astropy.units as u
 import numpy as np
 
 from codes.errors import ParameterError, ParticleError, StateError, TimeError, UnitError
@@ -67,6 +68,10 @@ class _Member:
     P: float  # potential (specific energy)
 
 
+def _is_physical(value) -> bool:
+    return isinstance(value, u.Quantity) and value.unit.is_equivalent(u.s)
+
+
 class Bridge(System, GravityField):
     """Couple systems by kicks from their partners' fields on one global step.
 
@@ -87,6 +92,7 @@ class Bridge(System, GravityField):
         self._dt = None
         self._origin = 0.0
         self._kick_work: dict[str, float] = {}
+        self._dt_pending = None
         self.counters = {"steps": 0, "field_evaluations": 0, "seconds_kick": 0.0, "seconds_evolve": 0.0}
         if timestep is not None:
             self.timestep = timestep
@@ -94,10 +100,15 @@ class Bridge(System, GravityField):
     # configuration --------------------------------------------------------------
     @property
     def timestep(self):
-        return None if self._dt is None else from_code(self._dt, TIME, self.converter)
+        if self._dt is None:
+            return self._dt_pending
+        return from_code(self._dt, TIME, self.converter)
 
     @timestep.setter
     def timestep(self, value) -> None:
+        if self.converter is None and not self._members and _is_physical(value):
+            self._dt_pending = value  # converted once the first system brings its converter
+            return
         dt = to_code(value, TIME, self.converter, "Bridge.timestep")
         if dt.shape != () or not np.isfinite(dt) or dt <= 0:
             raise ParameterError(f"Bridge.timestep must be one finite time > 0, got {value!r}")
@@ -123,8 +134,6 @@ class Bridge(System, GravityField):
                 raise ValueError("Bridge.add_system: a system is not its own partner (its self-gravity is its own)")
         if self.converter is None and not self._members:
             self.converter = system.converter
-            if self._dt is not None and system.converter is not None:
-                raise UnitError("Bridge: set the timestep after the first system, or give Bridge(converter=...)")
         member = self._member(system, partners)
         t_sys = system.time * member.T
         if self._members and abs(t_sys - self._t) > _CLOCK_TOL * max(1.0, abs(self._t)):
@@ -135,6 +144,15 @@ class Bridge(System, GravityField):
             self._t = self._origin = t_sys
         self._members.append(member)
         self._kick_work[member.label] = 0.0
+        if self._dt_pending is not None:
+            pending, self._dt_pending = self._dt_pending, None
+            try:
+                self.timestep = pending
+            except UnitError:
+                self._members.pop()
+                del self._kick_work[member.label]
+                self._dt_pending = pending
+                raise
 
     def _scales(self, conv, what):
         def s(dim):

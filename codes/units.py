@@ -249,7 +249,7 @@ def from_code(arr, dim: Dim, converter: NBodyUnits | None) -> u.Quantity:
         return u.Quantity(arr, nbody_unit(dim), copy=False)
     unit = converter.display_unit(dim)
     factor = converter.scale_si(dim) / unit.si.scale if dim != DIMENSIONLESS else 1.0
-    return u.Quantity(arr * factor, unit, copy=False)
+    return u.Quantity(arr * factor, unit)
 
 
 def scale_between(src: NBodyUnits | None, dst: NBodyUnits | None, dim: Dim, what: str = "") -> float:

@@ -1,0 +1,68 @@
+"""Examples, the validation notebook and the command line run (discovered by glob)."""
+
+import runpy
+import sys
+from pathlib import Path
+
+import astropy.units as u
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+NOTEBOOKS = sorted((ROOT / "examples" / "notebooks").glob("*.py"))
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
+def test_notebook_executes_with_its_asserts(path):
+    assert NOTEBOOKS, "no notebooks found"
+    runpy.run_path(str(path), run_name="__main__")
+
+
+def _example(name):
+    return runpy.run_path(str(ROOT / "examples" / f"{name}.py"), run_name="example")
+
+
+def test_kepler_example_conserves_energy():
+    assert _example("kepler_bridge")["main"](steps_per_orbit=200, orbits=1) < 1e-9
+
+
+def test_cluster_example_orbits_the_galaxy():
+    com = _example("cluster_in_galaxy")["main"](t_end=10 * u.Myr)
+    r = np.linalg.norm(com.to_value(u.kpc))
+    assert 7.5 < r < 8.5  # a near-circular orbit at 8 kpc for 10 of its ~250 Myr
+
+
+def test_every_example_is_tested():
+    scripts = {p.stem for p in (ROOT / "examples").glob("*.py")}
+    assert scripts == {"kepler_bridge", "cluster_in_galaxy"}
+
+
+def test_default_command_prints_the_summary_table(capsys):
+    from bridge.__main__ import main
+
+    assert main(["--t-end", "5", "--n", "64", "--n-galaxy", "128", "--outputs", "2"]) == 0
+    out = capsys.readouterr().out
+    assert "cluster_in_galaxy" in out and "|dE/E| galaxy" in out and len(out.splitlines()) == 4
+
+
+def test_command_line_refuses_bad_arguments(capsys):
+    from bridge.__main__ import main
+
+    with pytest.raises(SystemExit):
+        main(["--n", "0"])
+    assert "--n must be > 0" in capsys.readouterr().err
+
+
+def test_bench_direct_prints_its_table():
+    from bridge.bench import bench_direct
+
+    table = bench_direct(sizes=(1000,), threads=(1,), numpy_targets=50)
+    assert "pairs/s" in table and "rebound basic" in table and "flops per pair interaction: 21" in table
+
+
+def test_readme_coupling_script_runs_and_is_15_lines(capsys):
+    text = (ROOT / "README.md").read_text()
+    script = text.split("```python\n", 1)[1].split("```", 1)[0]
+    assert len(script.strip().splitlines()) == 15
+    exec(compile(script, "README.md", "exec"), {})
+    assert "cross direct-rebound" in capsys.readouterr().out
