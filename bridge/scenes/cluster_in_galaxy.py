@@ -88,6 +88,8 @@ def run(t_end=50 * u.Myr, n_cluster: int = 500, n_galaxy: int = 1000, galaxy_cod
             "dE_galaxy": abs(e_gal / e_gal0 - 1),
             "wall_s": time.perf_counter() - t0,
         })
+    rows[-1]["counters"] = dict(system.counters, cluster_steps=cluster.counters.steps,
+                                galaxy_steps=galaxy.counters.steps)
     system.stop()
     return rows
 
@@ -105,4 +107,11 @@ def table(rows: list[dict]) -> str:
         f"{r['t_Myr']:9.2f} {r['r_orbit_kpc']:14.4f} {r['dE_cluster']:15.3e} {r['dE_galaxy']:14.3e} {r['wall_s']:9.2f}"
         for r in rows
     ]
+    c = rows[-1].get("counters")
+    if c:
+        lines.append(f"bridge steps {c['steps']}, field evaluations {c['field_evaluations']}, cluster steps "
+                     f"{c['cluster_steps']}, galaxy steps {c['galaxy_steps']}; seconds in kicks "
+                     f"{c['seconds_kick']:.2f}, in code evolves {c['seconds_evolve']:.2f}")
+    lines.append("cluster internal energy changes by the galaxy's tides (the same at 4x smaller steps); "
+                 "the galaxy feels only itself, so its |dE/E| is integration error")
     return "\n".join(lines)
