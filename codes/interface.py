@@ -20,7 +20,7 @@ duck typing).
 from __future__ import annotations
 
 import abc
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Callable, NamedTuple
 
 import numpy as np
@@ -103,7 +103,6 @@ class Parameters:
         self._values.update(staged)
 
     def _coerce(self, p: Parameter, value):
-
         if value is None:
             return None
         if p.choices is not None:
@@ -163,7 +162,7 @@ def non_negative(v) -> str | None:
     return None if v >= 0 else "must be >= 0"
 
 
-def positive_int(v) -> str | None:
+def non_negative_int(v) -> str | None:
     return None if isinstance(v, (int, np.integer)) and v >= 0 else "must be an integer >= 0"
 
 
@@ -230,7 +229,6 @@ class _Counters:
     interactions: int = 0
     steps: int = 0
     seconds_force: float = 0.0
-    extra: dict = field(default_factory=dict)
 
 
 class Code(abc.ABC):
@@ -240,7 +238,6 @@ class Code(abc.ABC):
     declared_parameters: list[Parameter] = []
 
     def __init__(self, converter=None, **parameters):
-
         if converter is not None and not isinstance(converter, NBodyUnits):
             raise UnitError(
                 f"{self.name}: converter must come from codes.units.nbody_units(...), got {type(converter).__name__}"

@@ -1,7 +1,6 @@
 """Examples, the validation notebook and the command line run (discovered by glob)."""
 
 import runpy
-import sys
 from pathlib import Path
 
 import astropy.units as u

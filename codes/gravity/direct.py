@@ -25,7 +25,7 @@ import numpy as np
 
 from .._native import _core
 from ..errors import ParameterError, ParticleError, TimeError
-from ..interface import Field, Parameter, non_negative, positive, positive_int
+from ..interface import Field, Parameter, non_negative, positive, non_negative_int
 from ..registry import register
 from ..timeline import Timeline
 from ..units import LENGTH, TIME
@@ -140,7 +140,7 @@ class DirectGravity(ParticleGravityCode):
         Parameter("epsilon", 0.0, "softening length", dim=LENGTH, check=non_negative),
         Parameter("softening", "plummer", "softening law: plummer or GADGET-2 spline", choices=SOFTENINGS),
         Parameter("timestep", None, "shared leapfrog step for evolve_model", dim=TIME, check=positive),
-        Parameter("threads", 0, "OpenMP threads for the kernel (0: OpenMP's default)", check=positive_int),
+        Parameter("threads", 0, "OpenMP threads for the kernel (0: OpenMP's default)", check=non_negative_int),
     ]
 
     def __init__(self, converter=None, **parameters):
