@@ -41,7 +41,8 @@ def test_default_command_prints_the_summary_table(capsys):
 
     assert main(["--t-end", "5", "--n", "64", "--n-galaxy", "128", "--outputs", "2"]) == 0
     out = capsys.readouterr().out
-    assert "cluster_in_galaxy" in out and "|dE/E| galaxy" in out and "bridge steps 5," in out
+    # outputs at 2.5 and 5 Myr with dt = 1 Myr: the 2.5 Myr output splits one step, so 6 steps
+    assert "cluster_in_galaxy" in out and "|dE/E| galaxy" in out and "bridge steps 6," in out
 
 
 def test_command_line_refuses_bad_arguments(capsys):
