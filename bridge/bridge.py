@@ -29,7 +29,7 @@ import astropy.units as u
 import numpy as np
 
 from codes.errors import ParameterError, ParticleError, StateError, TimeError, UnitError
-from codes.interface import Code, Field, GravityField, System
+from codes.interface import Code, Field, GravityField, System, check_target_time
 from codes.timeline import Timeline
 from codes.units import (
     ACCELERATION,
@@ -113,6 +113,7 @@ class Bridge(System, GravityField):
         if dt.shape != () or not np.isfinite(dt) or dt <= 0:
             raise ParameterError(f"Bridge.timestep must be one finite time > 0, got {value!r}")
         self._dt = float(dt)
+        self._dt_pending = None
         self._origin = self._t
 
     def add_system(self, system: System, partners=(), do_sync: bool = True) -> None:
@@ -132,27 +133,30 @@ class Bridge(System, GravityField):
                 raise TypeError(f"Bridge.add_system: partner {type(p).__name__} is not a codes.interface.GravityField")
             if p is system:
                 raise ValueError("Bridge.add_system: a system is not its own partner (its self-gravity is its own)")
-        if self.converter is None and not self._members:
-            self.converter = system.converter
-        member = self._member(system, partners)
-        t_sys = system.time * member.T
-        if self._members and abs(t_sys - self._t) > _CLOCK_TOL * max(1.0, abs(self._t)):
-            raise TimeError(f"Bridge.add_system: {member.label} is at t = {t_sys}, the bridge at t = {self._t}")
-        for p in partners:  # the partner's units must be convertible too
-            self._scales(p.converter, f"partner of {member.label}")
-        if not self._members:
+        first = not self._members
+        converter = system.converter if (first and self.converter is None) else self.converter
+        # every check runs against the would-be state; nothing is assigned until all pass
+        saved = self.converter
+        self.converter = converter
+        try:
+            member = self._member(system, partners)
+            t_sys = system.time * member.T
+            if not first and abs(t_sys - self._t) > _CLOCK_TOL * max(1.0, abs(self._t)):
+                raise TimeError(f"Bridge.add_system: {member.label} is at t = {t_sys}, the bridge at t = {self._t}")
+            for p in partners:  # the partner's units must be convertible too
+                self._scales(p.converter, f"partner of {member.label}")
+            dt = None
+            if self._dt_pending is not None:
+                dt = to_code(self._dt_pending, TIME, converter, "Bridge.timestep")
+        except Exception:
+            self.converter = saved
+            raise
+        if first:
             self._t = self._origin = t_sys
         self._members.append(member)
         self._kick_work[member.label] = 0.0
-        if self._dt_pending is not None:
-            pending, self._dt_pending = self._dt_pending, None
-            try:
-                self.timestep = pending
-            except UnitError:
-                self._members.pop()
-                del self._kick_work[member.label]
-                self._dt_pending = pending
-                raise
+        if dt is not None:
+            self.timestep = float(dt)
 
     def _scales(self, conv, what):
         def s(dim):
@@ -223,11 +227,7 @@ class Bridge(System, GravityField):
     def evolve_model(self, t_end) -> None:
         """Advance every system to exactly ``t_end`` (Quantity, or a number in bridge code units)."""
         t = float(to_code(t_end, TIME, self.converter, "Bridge.evolve_model(t_end)"))
-        if not np.isfinite(t):
-            raise TimeError(f"Bridge.evolve_model: t_end must be finite, got {t_end!r}")
-        if t < self._t:
-            raise TimeError(f"Bridge.evolve_model: t_end = {t} is earlier than model_time = {self._t}")
-        self.evolve(t)
+        self.evolve(check_target_time("Bridge", t, self._t))
 
     def evolve(self, t_end: float) -> None:
         if not self._members:
@@ -272,11 +272,12 @@ class Bridge(System, GravityField):
         sizes = [len(m.system.masses) for m in self._members]
         n = sum(sizes)
         dv = np.asarray(dv, dtype=np.float64)
+        m = n if indices is None else len(np.atleast_1d(indices))
+        if dv.shape != (m, 3):
+            raise ParticleError(f"Bridge.kick: dv has shape {dv.shape}, expected ({m}, 3)")
         full = dv if indices is None else np.zeros((n, 3))
         if indices is not None:
             full[np.asarray(indices)] = dv
-        if full.shape != (n, 3):
-            raise ParticleError(f"Bridge.kick: dv has shape {dv.shape}, expected ({n}, 3)")
         start = 0
         for m, k in zip(self._members, sizes):
             m.system.kick(None, full[start:start + k] / m.V)

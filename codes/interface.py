@@ -53,6 +53,7 @@ __all__ = [
     "Code",
     "GravityCode",
     "HydroCode",
+    "check_target_time",
 ]
 
 
@@ -273,8 +274,7 @@ class Code(abc.ABC):
 
         self._check_running()
         t = float(to_code(t_end, TIME, self.converter, f"{self.name}.evolve_model(t_end)"))
-        _check_target_time(self.name, t, self.time)
-        self.evolve(t)
+        self.evolve(check_target_time(self.name, t, self.time))
 
     @property
     def kinetic_energy(self):
@@ -282,11 +282,20 @@ class Code(abc.ABC):
         return from_code(self.kinetic(), ENERGY, self.converter)
 
 
-def _check_target_time(name: str, t: float, now: float) -> None:
+# A requested time this close to model_time is model_time after a unit round
+# trip (to_code(from_code(t)) may move it an ulp or two), not a request to move.
+_ROUNDTRIP_REL = 1e-12
+
+
+def check_target_time(name: str, t: float, now: float) -> float:
+    """The time to evolve to: finite, not before ``now`` (round-trip noise snaps to ``now``)."""
     if not np.isfinite(t):
         raise TimeError(f"{name}: t_end must be finite, got {t}")
+    if abs(t - now) <= _ROUNDTRIP_REL * max(1.0, abs(now)):
+        return now
     if t < now:
         raise TimeError(f"{name}: t_end = {t} is earlier than model_time = {now}; codes do not run backwards")
+    return t
 
 
 class GravityCode(Code, System, GravityField):
@@ -314,7 +323,7 @@ class GravityCode(Code, System, GravityField):
             raise ParticleError(f"{self.name}.get_gravity_at_point: x, y, z must be finite")
         if eps is not None:
             e = to_code(eps, LENGTH, self.converter, f"{self.name}.get_gravity_at_point(eps)")
-            if np.any(e != self.parameters.epsilon):
+            if not np.allclose(e, self.parameters.epsilon, rtol=_ROUNDTRIP_REL, atol=0.0):
                 raise ParameterError(
                     f"{self.name}.get_gravity_at_point(eps): this code softens every interaction with its "
                     f"parameter epsilon = {self.parameters.epsilon} (code units); per-point eps differs. "

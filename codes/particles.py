@@ -254,6 +254,8 @@ class Particles(_ParticleView):
                 staged[f] = _coerce(spec, values[f], n, converter, "particles")
             else:
                 staged[f] = np.full((n,) if spec.width == 1 else (n, spec.width), spec.default, dtype=spec.dtype)
+        if "id" in values and len(np.unique(staged["id"])) != n:
+            raise ParticleError("particles.id: ids must be unique (they are the keys channels match by)")
         object.__setattr__(self, "_data", staged)
         object.__setattr__(self, "_n", n)
 

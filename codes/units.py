@@ -242,14 +242,21 @@ def to_code(value, dim: Dim, converter: NBodyUnits | None, field: str) -> np.nda
 
 
 def from_code(arr, dim: Dim, converter: NBodyUnits | None) -> u.Quantity:
-    """Quantity from a code-unit array: N-body units without a converter (a zero-copy
-    view), the converter's display units with one."""
+    """Read-only Quantity from a code-unit array: N-body units without a converter (a
+    zero-copy view), the converter's display units with one (a copy).
+
+    Read-only either way, so ``p.position[0] = ...`` fails loudly instead of
+    writing past validation (view) or into a temporary (copy): assign the whole
+    field, ``p.position = new``, which validates and notifies the owning code."""
     arr = np.asarray(arr)
     if converter is None:
-        return u.Quantity(arr, nbody_unit(dim), copy=False)
-    unit = converter.display_unit(dim)
-    factor = converter.scale_si(dim) / unit.si.scale if dim != DIMENSIONLESS else 1.0
-    return u.Quantity(arr * factor, unit)
+        q = u.Quantity(arr.view(), nbody_unit(dim), copy=False)
+    else:
+        unit = converter.display_unit(dim)
+        factor = converter.scale_si(dim) / unit.si.scale if dim != DIMENSIONLESS else 1.0
+        q = u.Quantity(arr * factor, unit)
+    q.flags.writeable = False
+    return q
 
 
 def scale_between(src: NBodyUnits | None, dst: NBodyUnits | None, dim: Dim, what: str = "") -> float:

@@ -151,11 +151,11 @@ class DirectGravity(ParticleGravityCode):
         if name in ("mass", "position"):
             self._acc = None
 
-    def _field(self, points, self_index) -> Field:
+    def _field(self, points, self_index, sources=None) -> Field:
         p = self.parameters
+        src = self.positions if sources is None else sources
         t0 = _time.perf_counter()
-        f = direct_field(points, self.positions, self.masses, p.epsilon, p.softening, self_index=self_index,
-                         threads=p.threads)
+        f = direct_field(points, src, self.masses, p.epsilon, p.softening, self_index=self_index, threads=p.threads)
         c = self.counters
         c.evaluations += 1
         c.interactions += len(points) * len(self.masses)
@@ -201,17 +201,20 @@ class DirectGravity(ParticleGravityCode):
         if len(self.masses) == 0:
             raise ParticleError(f"{self.name}: no particles to evolve; add_particles first")
         x, v = self.positions, self.velocities
+        everyone = np.arange(len(x), dtype=np.int64)
         t = self._t
         for t_next in Timeline(0.0, dt).boundaries(t, t_end):
             h = t_next - t
             if h <= 0:
                 raise TimeError(f"{self.name}: step underflow at t = {t} (step {h})")
-            a = self._accelerations()
-            v += 0.5 * h * a                      # kick
-            x += h * v                            # drift
-            self._acc = None
-            a = self._accelerations()             # raises on non-finite forces, before the kick
-            v += 0.5 * h * a                      # kick
+            # KDK on copies, committed only once the new forces are finite: a step
+            # that fails leaves the particles and the clock as they were.
+            v_half = v + 0.5 * h * self._accelerations()
+            x_new = x + h * v_half
+            a_new = self._field(x_new, everyone, sources=x_new).acceleration
+            x[...] = x_new
+            v[...] = v_half + 0.5 * h * a_new
+            self._acc = a_new
             t = t_next
             self._t = t
             self.counters.steps += 1
