@@ -66,6 +66,7 @@ class _Member:
     E: float  # energy
     M: float  # mass
     P: float  # potential (specific energy)
+    partner_scales: tuple = ()  # (L, A, P) of each partner, computed once at add_system
 
 
 def _is_physical(value) -> bool:
@@ -143,8 +144,8 @@ class Bridge(System, GravityField):
             t_sys = system.time * member.T
             if not first and abs(t_sys - self._t) > _CLOCK_TOL * max(1.0, abs(self._t)):
                 raise TimeError(f"Bridge.add_system: {member.label} is at t = {t_sys}, the bridge at t = {self._t}")
-            for p in partners:  # the partner's units must be convertible too
-                self._scales(p.converter, f"partner of {member.label}")
+            member.partner_scales = tuple(  # the partners' units must be convertible too
+                (sc[0], sc[3], sc[6]) for sc in (self._scales(p.converter, f"partner of {member.label}") for p in partners))
             dt = None
             if self._dt_pending is not None:
                 dt = to_code(self._dt_pending, TIME, converter, "Bridge.timestep")
@@ -180,8 +181,8 @@ class Bridge(System, GravityField):
         return [m.system for m in self._members]
 
     # coupling ------------------------------------------------------------------
-    def _partner_field(self, partner, points_bridge: np.ndarray) -> np.ndarray:
-        L, _, _, A, *_ = self._scales(partner.converter, "partner")
+    def _partner_field(self, partner, scales, points_bridge: np.ndarray) -> np.ndarray:
+        L, A, _ = scales
         f = partner.field_at(np.ascontiguousarray(points_bridge / L) if L != 1.0 else points_bridge)
         self.counters["field_evaluations"] += 1
         return f.acceleration * A if A != 1.0 else f.acceleration
@@ -195,8 +196,8 @@ class Bridge(System, GravityField):
                 continue
             pts = m.system.positions * m.L if m.L != 1.0 else np.ascontiguousarray(m.system.positions)
             acc = np.zeros((len(pts), 3))
-            for p in m.partners:
-                acc += self._partner_field(p, pts)
+            for p, sc in zip(m.partners, m.partner_scales):
+                acc += self._partner_field(p, sc, pts)
             if not np.isfinite(acc).all():
                 i = int(np.flatnonzero(~np.isfinite(acc).all(axis=1))[0])
                 raise ParticleError(f"Bridge: non-finite coupling acceleration on {m.label} particle {i} at t = {self._t}")
@@ -312,13 +313,12 @@ class Bridge(System, GravityField):
             rep.potential[m.label] = m.system.potential() * m.E
         done = set()
         for m in self._members:
-            for p in m.partners:
+            for p, (L, _, P) in zip(m.partners, m.partner_scales):
                 other = next((o for o in self._members if o.system is p), None)
                 key = (m.label, other.label if other else getattr(p, "name", type(p).__name__) + "(external)")
                 if other is not None and (other.label, m.label) in done:
                     continue  # a two-way pair is one interaction energy
                 pts = m.system.positions * m.L
-                L, _, _, _, _, _, P = self._scales(p.converter, "partner")
                 phi = p.field_at(np.ascontiguousarray(pts / L)).potential * P
                 rep.cross[key] = float(np.dot(m.system.masses * m.M, phi))
                 done.add(key)

@@ -140,9 +140,6 @@ class NBodyUnits:
             return speed**2
         return mass ** dim[0] * length ** dim[1] * time ** dim[2]
 
-    def to_si(self, value, dim: Dim):
-        return np.asarray(value, dtype=np.float64) * self.scale_si(dim)
-
     def __repr__(self) -> str:
         m, l, t, _ = self.display
         return (
