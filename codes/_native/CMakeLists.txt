@@ -23,6 +23,7 @@ find_package(OpenMP COMPONENTS CXX)
 nanobind_add_module(_core NB_STATIC
   src/bindings.cpp
   src/direct_sum.cpp
+  src/octree.cpp
   src/peak.cpp
 )
 target_include_directories(_core PRIVATE include)

@@ -9,8 +9,11 @@
 #include <stdexcept>
 
 #include <nanobind/stl/optional.h>
+#include <utility>
+#include <vector>
 
 #include "codes/direct_sum.hpp"
+#include "codes/octree.hpp"
 #include "codes/peak.hpp"
 
 #if defined(CODES_HAVE_OPENMP)
@@ -60,6 +63,45 @@ static nb::tuple fma_flops(std::int64_t iterations, int threads) {
   return nb::make_tuple(flops, width);
 }
 
+// Hand a std::vector to NumPy without a copy: the array owns the vector.
+template <typename T>
+static nb::ndarray<nb::numpy, T> to_numpy(std::vector<T>&& v, std::size_t cols = 1) {
+  auto* owned = new std::vector<T>(std::move(v));
+  nb::capsule owner(owned, [](void* p) noexcept { delete static_cast<std::vector<T>*>(p); });
+  const std::size_t rows = owned->size() / cols;
+  if (cols == 1) return nb::ndarray<nb::numpy, T>(owned->data(), {rows}, owner);
+  return nb::ndarray<nb::numpy, T>(owned->data(), {rows, cols}, owner);
+}
+
+static nb::dict octree_build(Vec3 pos, int leaf_size, int threads) {
+  octree::Tree t;
+  {
+    nb::gil_scoped_release release;
+    octree::build(static_cast<std::int64_t>(pos.shape(0)), pos.data(), leaf_size, threads, t);
+  }
+  nb::dict d;
+  d["order"] = to_numpy(std::move(t.order));
+  d["keys"] = to_numpy(std::move(t.keys));
+  d["begin"] = to_numpy(std::move(t.begin));
+  d["end"] = to_numpy(std::move(t.end));
+  d["next"] = to_numpy(std::move(t.next));
+  d["center"] = to_numpy(std::move(t.center), 3);
+  d["half"] = to_numpy(std::move(t.half));
+  d["depth"] = to_numpy(std::move(t.depth));
+  d["box_min"] = nb::make_tuple(t.box_min[0], t.box_min[1], t.box_min[2]);
+  d["box_size"] = t.box_size;
+  return d;
+}
+
+static void octree_bounds(Idx begin, Idx end, Idx next, Vec3 pos_sorted, Out3 lo, Out3 hi, int threads) {
+  const auto n = static_cast<std::int64_t>(begin.shape(0));
+  if (static_cast<std::int64_t>(end.shape(0)) != n || static_cast<std::int64_t>(next.shape(0)) != n ||
+      static_cast<std::int64_t>(lo.shape(0)) != n || static_cast<std::int64_t>(hi.shape(0)) != n)
+    throw std::invalid_argument("begin, end, next, lo, hi must have one row per node");
+  nb::gil_scoped_release release;
+  octree::node_bounds(n, begin.data(), end.data(), next.data(), pos_sorted.data(), lo.data(), hi.data(), threads);
+}
+
 static int max_threads() {
 #if defined(CODES_HAVE_OPENMP)
   return omp_get_max_threads();
@@ -89,5 +131,11 @@ NB_MODULE(_core, m) {
         "True when the AVX-512 direct-summation kernel runs on this CPU.");
   m.def("fma_flops", &fma_flops, nb::arg("iterations"), nb::arg("threads"),
         "Run an FMA throughput loop; returns (flops done, vector width in doubles).");
+  m.def("octree_build", &octree_build, nb::arg("pos").noconvert(), nb::arg("leaf_size"), nb::arg("threads"),
+        "Morton-ordered octree of points (N,3): dict of flat node arrays (see octree.hpp).");
+  m.def("octree_bounds", &octree_bounds, nb::arg("begin").noconvert(), nb::arg("end").noconvert(),
+        nb::arg("next").noconvert(), nb::arg("pos_sorted").noconvert(), nb::arg("lo").noconvert(),
+        nb::arg("hi").noconvert(), nb::arg("threads"),
+        "Bounding box of each node's particles (writes lo, hi).");
   m.def("max_threads", &max_threads, "OpenMP's default thread count (1 without OpenMP).");
 }

@@ -1,0 +1,195 @@
+// Octree build (see include/codes/octree.hpp).
+#include "codes/octree.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+#if defined(CODES_HAVE_OPENMP)
+#include <omp.h>
+#endif
+
+namespace octree {
+namespace {
+
+// Spread the low 21 bits of v to every third bit (Morton 1966 interleave).
+inline std::uint64_t spread3(std::uint64_t v) {
+  v &= 0x1fffffULL;
+  v = (v | v << 32) & 0x1f00000000ffffULL;
+  v = (v | v << 16) & 0x1f0000ff0000ffULL;
+  v = (v | v << 8) & 0x100f00f00f00f00fULL;
+  v = (v | v << 4) & 0x10c30c30c30c30c3ULL;
+  v = (v | v << 2) & 0x1249249249249249ULL;
+  return v;
+}
+
+inline std::uint64_t compact3(std::uint64_t v) {
+  v &= 0x1249249249249249ULL;
+  v = (v ^ (v >> 2)) & 0x10c30c30c30c30c3ULL;
+  v = (v ^ (v >> 4)) & 0x100f00f00f00f00fULL;
+  v = (v ^ (v >> 8)) & 0x1f0000ff0000ffULL;
+  v = (v ^ (v >> 16)) & 0x1f00000000ffffULL;
+  v = (v ^ (v >> 32)) & 0x1fffffULL;
+  return v;
+}
+
+// LSD radix sort of (key, index) pairs, 11-bit digits; passes in which every
+// key has the same digit are skipped.
+void radix_sort(std::vector<std::uint64_t>& key, std::vector<std::int64_t>& idx) {
+  const std::size_t n = key.size();
+  constexpr int bits = 11, buckets = 1 << bits, passes = 6;
+  std::vector<std::uint64_t> key2(n);
+  std::vector<std::int64_t> idx2(n);
+  std::vector<std::size_t> count(static_cast<std::size_t>(passes) * buckets, 0);
+  for (std::size_t i = 0; i < n; ++i)
+    for (int p = 0; p < passes; ++p) ++count[p * buckets + ((key[i] >> (p * bits)) & (buckets - 1))];
+  for (int p = 0; p < passes; ++p) {
+    std::size_t* c = &count[p * buckets];
+    if (std::any_of(c, c + buckets, [n](std::size_t v) { return v == n; })) continue;
+    std::size_t sum = 0;
+    for (int b = 0; b < buckets; ++b) {
+      const std::size_t v = c[b];
+      c[b] = sum;
+      sum += v;
+    }
+    for (std::size_t i = 0; i < n; ++i) {
+      const std::size_t slot = c[(key[i] >> (p * bits)) & (buckets - 1)]++;
+      key2[slot] = key[i];
+      idx2[slot] = idx[i];
+    }
+    key.swap(key2);
+    idx.swap(idx2);
+  }
+}
+
+struct Builder {
+  Tree& t;
+  int leaf_size;
+
+  // Depth of the smallest cell holding the sorted slots [b, e).
+  int common_depth(std::int64_t b, std::int64_t e) const {
+    const std::uint64_t x = t.keys[b] ^ t.keys[e - 1];
+    if (x == 0) return key_bits;
+    const int msb = 63 - __builtin_clzll(x);
+    return key_bits - 1 - msb / 3;
+  }
+
+  void emit(std::int64_t b, std::int64_t e) {
+    const int d = (e - b <= leaf_size) ? -1 : common_depth(b, e);
+    // A leaf's cell is its smallest enclosing cell as well.
+    const int depth = d < 0 ? common_depth(b, e) : d;
+    const std::int64_t node = static_cast<std::int64_t>(t.begin.size());
+    const int shift = key_bits - depth;
+    const std::uint64_t k = t.keys[b];
+    const double cell = t.box_size / static_cast<double>(1ULL << depth);
+    const std::uint64_t ic[3] = {compact3(k >> 2), compact3(k >> 1), compact3(k)};
+    t.begin.push_back(b);
+    t.end.push_back(e);
+    t.next.push_back(0);
+    t.half.push_back(0.5 * cell);
+    t.depth.push_back(depth);
+    for (int a = 0; a < 3; ++a)
+      t.center.push_back(t.box_min[a] + (static_cast<double>(ic[a] >> shift) + 0.5) * cell);
+    if (d >= 0 && d < key_bits) {
+      const int s = 3 * (key_bits - 1 - d);
+      std::int64_t lo = b;
+      for (std::uint64_t digit = 0; digit < 8 && lo < e; ++digit) {
+        const std::int64_t hi = std::partition_point(
+            t.keys.begin() + lo, t.keys.begin() + e,
+            [s, digit](std::uint64_t key) { return ((key >> s) & 7ULL) <= digit; }) - t.keys.begin();
+        if (hi > lo) emit(lo, hi);
+        lo = hi;
+      }
+    }
+    t.next[node] = static_cast<std::int64_t>(t.begin.size());
+  }
+};
+
+}  // namespace
+
+void build(std::int64_t n, const double* pos, int leaf_size, int threads, Tree& t) {
+  if (n <= 0) throw std::invalid_argument("octree::build needs at least one point");
+  if (leaf_size < 1) throw std::invalid_argument("leaf_size must be >= 1");
+#if defined(CODES_HAVE_OPENMP)
+  if (threads <= 0) threads = omp_get_max_threads();
+#endif
+  double lo[3] = {pos[0], pos[1], pos[2]}, hi[3] = {pos[0], pos[1], pos[2]};
+  for (std::int64_t i = 1; i < n; ++i)
+    for (int a = 0; a < 3; ++a) {
+      lo[a] = std::min(lo[a], pos[3 * i + a]);
+      hi[a] = std::max(hi[a], pos[3 * i + a]);
+    }
+  double size = std::max({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]});
+  // All points at one place: any cube works; keep it finite and non-zero.
+  if (!(size > 0)) size = std::max(1.0, std::fabs(lo[0]) * 1e-12);
+  // Let the upper faces fall strictly inside the cube.
+  size *= 1.0 + 1e-12;
+  if (!std::isfinite(size)) throw std::invalid_argument("octree::build: positions span more than the float64 range");
+  t.box_size = size;
+  for (int a = 0; a < 3; ++a) t.box_min[a] = lo[a];
+
+  t.keys.resize(n);
+  t.order.resize(n);
+  const double scale = static_cast<double>(1ULL << key_bits) / size;
+  const double top = static_cast<double>((1ULL << key_bits) - 1);
+#pragma omp parallel for num_threads(threads) schedule(static)
+  for (std::int64_t i = 0; i < n; ++i) {
+    std::uint64_t c[3];
+    for (int a = 0; a < 3; ++a)
+      c[a] = static_cast<std::uint64_t>(std::min(top, std::max(0.0, std::floor((pos[3 * i + a] - lo[a]) * scale))));
+    t.keys[i] = spread3(c[0]) << 2 | spread3(c[1]) << 1 | spread3(c[2]);
+    t.order[i] = i;
+  }
+  radix_sort(t.keys, t.order);
+
+  t.begin.clear();
+  t.end.clear();
+  t.next.clear();
+  t.center.clear();
+  t.half.clear();
+  t.depth.clear();
+  const std::size_t guess = static_cast<std::size_t>(2 * n / leaf_size + 16);
+  t.begin.reserve(guess);
+  t.end.reserve(guess);
+  t.next.reserve(guess);
+  t.half.reserve(guess);
+  t.depth.reserve(guess);
+  t.center.reserve(3 * guess);
+  Builder{t, leaf_size}.emit(0, n);
+}
+
+void node_bounds(std::int64_t n_nodes, const std::int64_t* begin, const std::int64_t* end,
+                 const std::int64_t* next, const double* x, double* lo, double* hi, int threads) {
+#if defined(CODES_HAVE_OPENMP)
+  if (threads <= 0) threads = omp_get_max_threads();
+#endif
+#pragma omp parallel for num_threads(threads) schedule(static)
+  for (std::int64_t i = 0; i < n_nodes; ++i) {
+    if (next[i] != i + 1) continue;
+    double l[3] = {x[3 * begin[i]], x[3 * begin[i] + 1], x[3 * begin[i] + 2]};
+    double h[3] = {l[0], l[1], l[2]};
+    for (std::int64_t k = begin[i] + 1; k < end[i]; ++k)
+      for (int a = 0; a < 3; ++a) {
+        l[a] = std::min(l[a], x[3 * k + a]);
+        h[a] = std::max(h[a], x[3 * k + a]);
+      }
+    for (int a = 0; a < 3; ++a) {
+      lo[3 * i + a] = l[a];
+      hi[3 * i + a] = h[a];
+    }
+  }
+  for (std::int64_t i = n_nodes - 1; i >= 0; --i) {
+    if (next[i] == i + 1) continue;
+    for (int a = 0; a < 3; ++a) {
+      lo[3 * i + a] = lo[3 * (i + 1) + a];
+      hi[3 * i + a] = hi[3 * (i + 1) + a];
+    }
+    for (std::int64_t c = next[i + 1]; c < next[i]; c = next[c])
+      for (int a = 0; a < 3; ++a) {
+        lo[3 * i + a] = std::min(lo[3 * i + a], lo[3 * c + a]);
+        hi[3 * i + a] = std::max(hi[3 * i + a], hi[3 * c + a]);
+      }
+  }
+}
+
+}  // namespace octree
