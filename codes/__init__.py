@@ -2,7 +2,7 @@
 
 >>> import codes
 >>> sorted(codes.available())
-['direct', 'rebound']
+['direct', 'rebound', 'tree']
 """
 
 from . import gravity, ic

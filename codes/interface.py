@@ -229,6 +229,7 @@ class _Counters:
     evaluations: int = 0
     interactions: int = 0
     steps: int = 0
+    particle_steps: int = 0
     seconds_force: float = 0.0
 
 

@@ -79,6 +79,8 @@ declare_field("id", dtype=np.int64, doc="unique particle key, kept through codes
 declare_field("u", dim=SPECIFIC_ENERGY, doc="specific internal energy of gas", non_negative=True)
 declare_field("h", dim=LENGTH, doc="SPH smoothing length", non_negative=True)
 declare_field("rho", dim=DENSITY, doc="mass density of gas", non_negative=True)
+declare_field("eps", dim=LENGTH, doc="gravitational softening length of this particle (tree gravity)",
+              non_negative=True)
 declare_field("type", dtype=np.int64, doc="particle type (GADGET convention: 0 gas, 1 dark matter, 4 stars)")
 
 CORE_FIELDS = ("mass", "position", "velocity", "id")

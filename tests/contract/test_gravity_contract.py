@@ -21,8 +21,10 @@ def make(name, n=64, seed=5, **params):
 
     cls = codes.get(name)
     params.setdefault("epsilon", 0.05)
-    if "timestep" in [p.name for p in cls.declared_parameters]:
-        params.setdefault("timestep", 1e-3)
+    declared = [p.name for p in cls.declared_parameters]
+    for step in ("timestep", "dt_max"):  # shared-step codes / block-step codes
+        if step in declared:
+            params.setdefault(step, 1e-3)
     code = cls(**params)
     code.particles.add_particles(plummer(n, seed=seed))
     return code
@@ -37,7 +39,7 @@ def unchanged(code, snap):
 
 
 def test_registry_lists_the_gravity_codes():
-    assert {"direct", "rebound"} <= set(GRAVITY)
+    assert {"direct", "rebound", "tree"} <= set(GRAVITY)
 
 
 @pytest.mark.parametrize("name", GRAVITY)

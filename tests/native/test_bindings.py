@@ -40,4 +40,6 @@ def test_compiled_version_matches_package_metadata():
 def test_binding_exports_only_documented_symbols():
     public = {n for n in dir(_core) if not n.startswith("_")}
     assert public == {"direct_accelerations", "direct_flops_per_pair", "fma_flops", "max_threads", "openmp",
-                      "simd_available"}
+                      "simd_available",
+                      "octree_build", "octree_bounds", "octree_gather",
+                      "tree_moments", "tree_groups", "tree_walk", "tree_rec_width"}

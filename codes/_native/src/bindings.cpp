@@ -5,6 +5,7 @@
 #include <nanobind/ndarray.h>
 
 #include <cstdint>
+#include <string>
 #include <optional>
 #include <stdexcept>
 
@@ -15,6 +16,7 @@
 #include "codes/direct_sum.hpp"
 #include "codes/octree.hpp"
 #include "codes/peak.hpp"
+#include "codes/tree_gravity.hpp"
 
 #if defined(CODES_HAVE_OPENMP)
 #include <omp.h>
@@ -27,6 +29,15 @@ using Vec = nb::ndarray<const double, nb::shape<-1>, nb::c_contig, nb::device::c
 using Idx = nb::ndarray<const std::int64_t, nb::shape<-1>, nb::c_contig, nb::device::cpu>;
 using Out3 = nb::ndarray<double, nb::shape<-1, 3>, nb::c_contig, nb::device::cpu>;
 using Out = nb::ndarray<double, nb::shape<-1>, nb::c_contig, nb::device::cpu>;
+using Vec6 = nb::ndarray<const double, nb::shape<-1, 6>, nb::c_contig, nb::device::cpu>;
+using Out6 = nb::ndarray<double, nb::shape<-1, 6>, nb::c_contig, nb::device::cpu>;
+using OutIdx = nb::ndarray<std::int64_t, nb::shape<-1>, nb::c_contig, nb::device::cpu>;
+
+static void need_rows(const char* what, std::size_t got, std::size_t want) {
+  if (got != want)
+    throw std::invalid_argument(std::string(what) + " has " + std::to_string(got) + " rows, expected " +
+                                std::to_string(want));
+}
 
 static void direct_accelerations(Vec3 tpos, std::optional<Idx> self_index, Vec3 spos,
                                  Vec smass, Out3 acc, Out pot, double G, double eps,
@@ -102,6 +113,93 @@ static void octree_bounds(Idx begin, Idx end, Idx next, Vec3 pos_sorted, Out3 lo
   octree::node_bounds(n, begin.data(), end.data(), next.data(), pos_sorted.data(), lo.data(), hi.data(), threads);
 }
 
+static void octree_gather(Idx order, nb::ndarray<const double, nb::c_contig, nb::device::cpu> src,
+                          nb::ndarray<double, nb::c_contig, nb::device::cpu> dst, int threads) {
+  const std::size_t n = order.shape(0);
+  if (src.ndim() < 1 || src.ndim() > 2 || dst.ndim() != src.ndim())
+    throw std::invalid_argument("src and dst must both be (N,) or (N, k) arrays");
+  const std::size_t width = src.ndim() == 2 ? src.shape(1) : 1;
+  if (dst.shape(0) != n || (src.ndim() == 2 && dst.shape(1) != width))
+    throw std::invalid_argument("dst must have one row per entry of order and src's row width");
+  const std::int64_t* o = order.data();
+  const auto rows = static_cast<std::int64_t>(src.shape(0));
+  for (std::size_t k = 0; k < n; ++k)
+    if (o[k] < 0 || o[k] >= rows) throw std::invalid_argument("order holds an index outside src");
+  nb::gil_scoped_release release;
+  octree::gather(static_cast<std::int64_t>(n), o, src.data(), static_cast<int>(width), dst.data(), threads);
+}
+
+// ---- tree gravity ----
+static double tree_moments(Idx begin, Idx end, Idx next, Vec3 pos, Vec mass, Vec eps, double theta,
+                           nb::ndarray<double, nb::shape<-1, tree_gravity::rec_width>, nb::c_contig,
+                                       nb::device::cpu> rec,
+                           Out6 quad, int threads) {
+  const std::size_t n = begin.shape(0), N = pos.shape(0);
+  for (auto [w, r] : {std::pair{"end", end.shape(0)}, {"next", next.shape(0)}, {"rec", rec.shape(0)},
+                      {"quad", quad.shape(0)}})
+    need_rows(w, r, n);
+  need_rows("mass", mass.shape(0), N);
+  need_rows("eps", eps.shape(0), N);
+  if (!(theta > 0)) throw std::invalid_argument("theta must be > 0");
+  tree_gravity::Sources s{static_cast<std::int64_t>(N), pos.data(), mass.data(), eps.data()};
+  nb::gil_scoped_release release;
+  return tree_gravity::moments(static_cast<std::int64_t>(n), begin.data(), end.data(), next.data(), s, theta,
+                               rec.data(), quad.data(), threads);
+}
+
+static std::int64_t tree_groups(Idx begin, Idx end, Idx next, std::int64_t group_size, OutIdx offset,
+                                OutIdx group_of) {
+  const std::size_t n = begin.shape(0);
+  need_rows("end", end.shape(0), n);
+  need_rows("next", next.shape(0), n);
+  const std::size_t N = n ? static_cast<std::size_t>(end.data()[0]) : 0;
+  need_rows("group_of", group_of.shape(0), N);
+  need_rows("offset", offset.shape(0), N + 1);
+  if (group_size < 1) throw std::invalid_argument("group_size must be >= 1");
+  return tree_gravity::groups(static_cast<std::int64_t>(n), begin.data(), end.data(), next.data(), group_size,
+                              offset.data(), group_of.data());
+}
+
+static nb::tuple tree_walk(Idx begin, Idx end, Idx next,
+                           nb::ndarray<const double, nb::shape<-1, tree_gravity::rec_width>, nb::c_contig,
+                                       nb::device::cpu> rec,
+                           Vec6 quad, Vec3 pos, Vec mass, Vec eps, Vec3 tpos, Vec teps,
+                           std::optional<Idx> tself, Idx offset, Out3 acc, Out pot, double G, int softening,
+                           bool quadrupole, int threads, bool simd) {
+  const std::size_t n = begin.shape(0), N = pos.shape(0), M = tpos.shape(0);
+  for (auto [w, r] : {std::pair{"end", end.shape(0)}, {"next", next.shape(0)}, {"rec", rec.shape(0)},
+                      {"quad", quad.shape(0)}})
+    need_rows(w, r, n);
+  need_rows("mass", mass.shape(0), N);
+  need_rows("eps", eps.shape(0), N);
+  need_rows("teps", teps.shape(0), M);
+  need_rows("acc", acc.shape(0), M);
+  need_rows("pot", pot.shape(0), M);
+  if (tself) need_rows("tself", tself->shape(0), M);
+  if (offset.shape(0) < 1 || offset.data()[offset.shape(0) - 1] != static_cast<std::int64_t>(M) ||
+      offset.data()[0] != 0)
+    throw std::invalid_argument("offset must run from 0 to the number of targets");
+  if (softening != 0 && softening != 1) throw std::invalid_argument("softening must be 0 (plummer) or 1 (spline)");
+  tree_gravity::Nodes nd{static_cast<std::int64_t>(n), begin.data(), end.data(), next.data(), rec.data(),
+                         quad.data()};
+  tree_gravity::Sources s{static_cast<std::int64_t>(N), pos.data(), mass.data(), eps.data()};
+  tree_gravity::Targets t{static_cast<std::int64_t>(M), tpos.data(), teps.data(),
+                          tself ? tself->data() : nullptr, static_cast<std::int64_t>(offset.shape(0)) - 1,
+                          offset.data()};
+  tree_gravity::Params p;
+  p.G = G;
+  p.softening = static_cast<tree_gravity::Softening>(softening);
+  p.quadrupole = quadrupole;
+  p.threads = threads;
+  p.simd = simd;
+  tree_gravity::Counts c;
+  {
+    nb::gil_scoped_release release;
+    c = tree_gravity::walk(p, nd, s, t, acc.data(), pot.data());
+  }
+  return nb::make_tuple(c.pp, c.pn);
+}
+
 static int max_threads() {
 #if defined(CODES_HAVE_OPENMP)
   return omp_get_max_threads();
@@ -111,6 +209,7 @@ static int max_threads() {
 }
 
 NB_MODULE(_core, m) {
+  m.attr("tree_rec_width") = tree_gravity::rec_width;
   m.doc() = "Compiled kernels of the codes package (pure functions over flat float64 arrays).";
   m.attr("__version__") = CODES_VERSION;
 #if defined(CODES_HAVE_OPENMP)
@@ -137,5 +236,25 @@ NB_MODULE(_core, m) {
         nb::arg("next").noconvert(), nb::arg("pos_sorted").noconvert(), nb::arg("lo").noconvert(),
         nb::arg("hi").noconvert(), nb::arg("threads"),
         "Bounding box of each node's particles (writes lo, hi).");
+  m.def("octree_gather", &octree_gather, nb::arg("order").noconvert(), nb::arg("src").noconvert(),
+        nb::arg("dst").noconvert(), nb::arg("threads"), "dst[k] = src[order[k]] (rows), in parallel.");
+  // tree gravity
+  m.def("tree_moments", &tree_moments, nb::arg("begin").noconvert(), nb::arg("end").noconvert(),
+        nb::arg("next").noconvert(), nb::arg("pos").noconvert(), nb::arg("mass").noconvert(),
+        nb::arg("eps").noconvert(), nb::arg("theta"), nb::arg("rec").noconvert(), nb::arg("quad").noconvert(),
+        nb::arg("threads"),
+        "Node records (centre of mass, mass, bounds, opening radius^2, max softening) and second moments "
+        "(writes rec, quad); returns the summed node size.");
+  m.def("tree_groups", &tree_groups, nb::arg("begin").noconvert(), nb::arg("end").noconvert(),
+        nb::arg("next").noconvert(), nb::arg("group_size"), nb::arg("offset").noconvert(),
+        nb::arg("group_of").noconvert(), "Target groups of the tree; returns their number.");
+  m.def("tree_walk", &tree_walk, nb::arg("begin").noconvert(), nb::arg("end").noconvert(),
+        nb::arg("next").noconvert(), nb::arg("rec").noconvert(), nb::arg("quad").noconvert(),
+        nb::arg("pos").noconvert(),
+        nb::arg("mass").noconvert(), nb::arg("eps").noconvert(), nb::arg("tpos").noconvert(),
+        nb::arg("teps").noconvert(), nb::arg("tself").none().noconvert(), nb::arg("offset").noconvert(),
+        nb::arg("acc").noconvert(), nb::arg("pot").noconvert(), nb::arg("G"), nb::arg("softening"),
+        nb::arg("quadrupole"), nb::arg("threads"), nb::arg("simd"),
+        "Group tree walk: accelerations and potentials of grouped targets; returns (n_pp, n_pn).");
   m.def("max_threads", &max_threads, "OpenMP's default thread count (1 without OpenMP).");
 }

@@ -33,30 +33,55 @@ inline std::uint64_t compact3(std::uint64_t v) {
   return v;
 }
 
-// LSD radix sort of (key, index) pairs, 11-bit digits; passes in which every
-// key has the same digit are skipped.
-void radix_sort(std::vector<std::uint64_t>& key, std::vector<std::int64_t>& idx) {
-  const std::size_t n = key.size();
+// LSD radix sort of (key, index) pairs, 11-bit digits, parallel over chunks
+// (per-thread histograms, then each thread scatters its own chunk in order,
+// so the sort is stable and the result independent of the thread count).
+// Passes in which every key has the same digit are skipped.
+void radix_sort(std::vector<std::uint64_t>& key, std::vector<std::int64_t>& idx, int threads) {
+  const std::int64_t n = static_cast<std::int64_t>(key.size());
   constexpr int bits = 11, buckets = 1 << bits, passes = 6;
   std::vector<std::uint64_t> key2(n);
   std::vector<std::int64_t> idx2(n);
-  std::vector<std::size_t> count(static_cast<std::size_t>(passes) * buckets, 0);
-  for (std::size_t i = 0; i < n; ++i)
-    for (int p = 0; p < passes; ++p) ++count[p * buckets + ((key[i] >> (p * bits)) & (buckets - 1))];
+  const int nt = static_cast<int>(std::max<std::int64_t>(1, std::min<std::int64_t>(threads, n / 65536)));
+  std::vector<std::int64_t> count(static_cast<std::size_t>(nt) * buckets);
   for (int p = 0; p < passes; ++p) {
-    std::size_t* c = &count[p * buckets];
-    if (std::any_of(c, c + buckets, [n](std::size_t v) { return v == n; })) continue;
-    std::size_t sum = 0;
-    for (int b = 0; b < buckets; ++b) {
-      const std::size_t v = c[b];
-      c[b] = sum;
-      sum += v;
+    const int shift = p * bits;
+    std::fill(count.begin(), count.end(), 0);
+    bool constant = false;
+#pragma omp parallel num_threads(nt)
+    {
+#if defined(CODES_HAVE_OPENMP)
+      const int tid = omp_get_thread_num();
+#else
+      const int tid = 0;
+#endif
+      const std::int64_t lo = n * tid / nt, hi = n * (tid + 1) / nt;
+      std::int64_t* c = &count[static_cast<std::size_t>(tid) * buckets];
+      for (std::int64_t i = lo; i < hi; ++i) ++c[(key[i] >> shift) & (buckets - 1)];
+#pragma omp barrier
+#pragma omp single
+      {
+        const int d0 = static_cast<int>((key[0] >> shift) & (buckets - 1));
+        std::int64_t same = 0;
+        for (int t = 0; t < nt; ++t) same += count[static_cast<std::size_t>(t) * buckets + d0];
+        constant = same == n;
+        std::int64_t sum = 0;
+        for (int b = 0; b < buckets; ++b)
+          for (int t = 0; t < nt; ++t) {
+            const std::int64_t v = count[static_cast<std::size_t>(t) * buckets + b];
+            count[static_cast<std::size_t>(t) * buckets + b] = sum;
+            sum += v;
+          }
+      }
+      // (the single's implicit barrier publishes `constant` to all threads)
+      if (!constant)
+        for (std::int64_t i = lo; i < hi; ++i) {
+          const std::int64_t slot = c[(key[i] >> shift) & (buckets - 1)]++;
+          key2[slot] = key[i];
+          idx2[slot] = idx[i];
+        }
     }
-    for (std::size_t i = 0; i < n; ++i) {
-      const std::size_t slot = c[(key[i] >> (p * bits)) & (buckets - 1)]++;
-      key2[slot] = key[i];
-      idx2[slot] = idx[i];
-    }
+    if (constant) continue;  // all keys share this digit
     key.swap(key2);
     idx.swap(idx2);
   }
@@ -140,7 +165,7 @@ void build(std::int64_t n, const double* pos, int leaf_size, int threads, Tree& 
     t.keys[i] = spread3(c[0]) << 2 | spread3(c[1]) << 1 | spread3(c[2]);
     t.order[i] = i;
   }
-  radix_sort(t.keys, t.order);
+  radix_sort(t.keys, t.order, threads);
 
   t.begin.clear();
   t.end.clear();
@@ -190,6 +215,16 @@ void node_bounds(std::int64_t n_nodes, const std::int64_t* begin, const std::int
         hi[3 * i + a] = std::max(hi[3 * i + a], hi[3 * c + a]);
       }
   }
+}
+
+void gather(std::int64_t n, const std::int64_t* order, const double* src, int width, double* dst,
+            int threads) {
+#if defined(CODES_HAVE_OPENMP)
+  if (threads <= 0) threads = omp_get_max_threads();
+#endif
+#pragma omp parallel for num_threads(threads) schedule(static)
+  for (std::int64_t k = 0; k < n; ++k)
+    for (int a = 0; a < width; ++a) dst[width * k + a] = src[width * order[k] + a];
 }
 
 }  // namespace octree

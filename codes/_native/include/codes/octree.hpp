@@ -43,4 +43,9 @@ void node_bounds(std::int64_t n_nodes, const std::int64_t* begin,
                  const std::int64_t* end, const std::int64_t* next,
                  const double* pos_sorted, double* lo, double* hi, int threads);
 
+// dst[k] = src[order[k]] for rows of `width` doubles (the sorted copy of a
+// per-particle array), OpenMP over rows.
+void gather(std::int64_t n, const std::int64_t* order, const double* src, int width, double* dst,
+            int threads);
+
 }  // namespace octree

@@ -1,0 +1,487 @@
+// Barnes-Hut tree gravity (see include/codes/tree_gravity.hpp).
+#include "codes/tree_gravity.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#if defined(CODES_HAVE_OPENMP)
+#include <omp.h>
+#endif
+
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#define TREE_HAVE_AVX512 1
+#include <immintrin.h>
+#endif
+
+namespace tree_gravity {
+namespace {
+
+constexpr int W = 8;  // list padding: one AVX-512 register of doubles
+
+int thread_count(int threads) {
+#if defined(CODES_HAVE_OPENMP)
+  return threads > 0 ? threads : omp_get_max_threads();
+#else
+  (void)threads;
+  return 1;
+#endif
+}
+
+// GADGET-2 spline softening, h = 2.8 eps (Springel 2005 eq. 4): f with
+// a = -m r_vec f and w with phi = m w; the same law as direct_sum.cpp.
+inline void spline_fw(double r2, double h, double& f, double& w) {
+  const double r = std::sqrt(r2);
+  if (r >= h) {
+    const double rinv = 1.0 / r;
+    f = rinv * rinv * rinv;
+    w = -rinv;
+    return;
+  }
+  const double hinv = 1.0 / h;
+  const double h3inv = hinv * hinv * hinv;
+  const double u = r * hinv;
+  if (u < 0.5) {
+    f = h3inv * (32.0 / 3.0 + u * u * (32.0 * u - 38.4));
+    w = hinv * (-2.8 + u * u * (16.0 / 3.0 + u * u * (6.4 * u - 9.6)));
+  } else {
+    f = h3inv * (64.0 / 3.0 - 48.0 * u + 38.4 * u * u - 32.0 / 3.0 * u * u * u -
+                 1.0 / 15.0 / (u * u * u));
+    w = hinv * (1.0 / (15.0 * u) - 3.2 +
+                u * u * (32.0 / 3.0 + u * (-16.0 + u * (9.6 - 32.0 / 15.0 * u))));
+  }
+}
+
+// Interaction lists of one target group, structure of arrays, padded to a
+// multiple of W with massless entries (eps = 1 keeps them finite).
+struct Lists {
+  std::vector<double> nx, ny, nz, nm, sxx, syy, szz, sxy, sxz, syz, ntr, neps;
+  std::vector<double> px, py, pz, pm, peps;
+  std::vector<std::int64_t> pidx;
+  std::size_t nn = 0, np = 0;
+
+  void clear() {
+    for (auto* v : {&nx, &ny, &nz, &nm, &sxx, &syy, &szz, &sxy, &sxz, &syz, &ntr, &neps}) v->clear();
+    for (auto* v : {&px, &py, &pz, &pm, &peps}) v->clear();
+    pidx.clear();
+  }
+  void add_node(const Nodes& nd, std::int64_t i, bool quad) {
+    const double* r = nd.rec + rec_width * i;
+    nx.push_back(r[CX]);
+    ny.push_back(r[CY]);
+    nz.push_back(r[CZ]);
+    nm.push_back(r[MASS]);
+    const double* q = nd.quad + 6 * i;
+    const double z = 0.0;
+    sxx.push_back(quad ? q[0] : z);
+    syy.push_back(quad ? q[1] : z);
+    szz.push_back(quad ? q[2] : z);
+    sxy.push_back(quad ? q[3] : z);
+    sxz.push_back(quad ? q[4] : z);
+    syz.push_back(quad ? q[5] : z);
+    ntr.push_back(quad ? q[0] + q[1] + q[2] : z);
+    neps.push_back(r[EPS]);
+  }
+  void add_particles(const Sources& s, std::int64_t b, std::int64_t e) {
+    for (std::int64_t j = b; j < e; ++j) {
+      px.push_back(s.pos[3 * j]);
+      py.push_back(s.pos[3 * j + 1]);
+      pz.push_back(s.pos[3 * j + 2]);
+      pm.push_back(s.mass[j]);
+      peps.push_back(s.eps[j]);
+      pidx.push_back(j);
+    }
+  }
+  void pad() {
+    nn = nm.size();
+    np = pm.size();
+    while (nm.size() % W) {
+      for (auto* v : {&nx, &ny, &nz, &nm, &sxx, &syy, &szz, &sxy, &sxz, &syz, &ntr}) v->push_back(0.0);
+      neps.push_back(1.0);
+    }
+    while (pm.size() % W) {
+      for (auto* v : {&px, &py, &pz, &pm}) v->push_back(0.0);
+      peps.push_back(1.0);
+      pidx.push_back(-2);
+    }
+  }
+};
+
+// Scalar node kernel (any softening; spline nodes are Newtonian by the
+// opening rule). out = {ax, ay, az, phi}.
+void nodes_scalar(const Lists& L, const double* xi, double ei, bool plummer, double* out) {
+  double ax = 0, ay = 0, az = 0, ph = 0;
+  for (std::size_t j = 0; j < L.nn; ++j) {
+    const double dx = xi[0] - L.nx[j], dy = xi[1] - L.ny[j], dz = xi[2] - L.nz[j];
+    const double e = plummer ? std::max(ei, L.neps[j]) : 0.0;
+    const double r2 = dx * dx + dy * dy + dz * dz + e * e;
+    const double g1 = 1.0 / std::sqrt(r2);
+    const double g2 = g1 * g1;
+    const double g3 = g1 * g2, g5 = g3 * g2, g7 = g5 * g2;
+    const double sdx = L.sxx[j] * dx + L.sxy[j] * dy + L.sxz[j] * dz;
+    const double sdy = L.sxy[j] * dx + L.syy[j] * dy + L.syz[j] * dz;
+    const double sdz = L.sxz[j] * dx + L.syz[j] * dy + L.szz[j] * dz;
+    const double dsd = dx * sdx + dy * sdy + dz * sdz;
+    const double radial = -L.nm[j] * g3 + 1.5 * L.ntr[j] * g5 - 7.5 * dsd * g7;
+    ax += radial * dx + 3.0 * g5 * sdx;
+    ay += radial * dy + 3.0 * g5 * sdy;
+    az += radial * dz + 3.0 * g5 * sdz;
+    ph += -L.nm[j] * g1 + 0.5 * L.ntr[j] * g3 - 1.5 * dsd * g5;
+  }
+  out[0] += ax;
+  out[1] += ay;
+  out[2] += az;
+  out[3] += ph;
+}
+
+// Scalar particle kernel, symmetric softening max(eps_i, eps_j) (GADGET-2).
+void particles_scalar(const Lists& L, const double* xi, double ei, std::int64_t self,
+                      bool plummer, double* out) {
+  double ax = 0, ay = 0, az = 0, ph = 0;
+  for (std::size_t j = 0; j < L.np; ++j) {
+    if (L.pidx[j] == self) continue;
+    const double dx = L.px[j] - xi[0], dy = L.py[j] - xi[1], dz = L.pz[j] - xi[2];
+    const double e = std::max(ei, L.peps[j]);
+    const double r2 = dx * dx + dy * dy + dz * dz;
+    double f, w;
+    if (plummer) {
+      const double rinv = 1.0 / std::sqrt(r2 + e * e);
+      f = rinv * rinv * rinv;
+      w = -rinv;
+    } else {
+      spline_fw(r2, 2.8 * e, f, w);
+    }
+    ax += L.pm[j] * f * dx;
+    ay += L.pm[j] * f * dy;
+    az += L.pm[j] * f * dz;
+    ph += L.pm[j] * w;
+  }
+  out[0] += ax;
+  out[1] += ay;
+  out[2] += az;
+  out[3] += ph;
+}
+
+#if defined(TREE_HAVE_AVX512)
+// 1/sqrt to full double precision: 14-bit estimate + two Newton steps
+// (as in direct_sum.cpp).
+__attribute__((target("avx512f"))) inline __m512d rsqrt_nr(__m512d r2) {
+  const __m512d half = _mm512_set1_pd(0.5), three = _mm512_set1_pd(3.0);
+  __m512d y = _mm512_rsqrt14_pd(r2);
+  y = _mm512_mul_pd(_mm512_mul_pd(half, y), _mm512_fnmadd_pd(_mm512_mul_pd(r2, y), y, three));
+  y = _mm512_mul_pd(_mm512_mul_pd(half, y), _mm512_fnmadd_pd(_mm512_mul_pd(r2, y), y, three));
+  return y;
+}
+
+__attribute__((target("avx512f"))) void nodes_avx512(const Lists& L, const double* xi, double ei,
+                                                     double* out) {
+  const __m512d X = _mm512_set1_pd(xi[0]), Y = _mm512_set1_pd(xi[1]), Z = _mm512_set1_pd(xi[2]);
+  const __m512d E = _mm512_set1_pd(ei);
+  const __m512d c15 = _mm512_set1_pd(1.5), c3 = _mm512_set1_pd(3.0), c75 = _mm512_set1_pd(7.5),
+                c05 = _mm512_set1_pd(0.5);
+  __m512d ax = _mm512_setzero_pd(), ay = ax, az = ax, ph = ax;
+  const std::size_t n = L.nm.size();
+  for (std::size_t j = 0; j < n; j += W) {
+    const __m512d dx = _mm512_sub_pd(X, _mm512_loadu_pd(&L.nx[j]));
+    const __m512d dy = _mm512_sub_pd(Y, _mm512_loadu_pd(&L.ny[j]));
+    const __m512d dz = _mm512_sub_pd(Z, _mm512_loadu_pd(&L.nz[j]));
+    const __m512d e = _mm512_max_pd(E, _mm512_loadu_pd(&L.neps[j]));
+    __m512d r2 = _mm512_mul_pd(e, e);
+    r2 = _mm512_fmadd_pd(dx, dx, r2);
+    r2 = _mm512_fmadd_pd(dy, dy, r2);
+    r2 = _mm512_fmadd_pd(dz, dz, r2);
+    const __m512d g1 = rsqrt_nr(r2);
+    const __m512d g2 = _mm512_mul_pd(g1, g1);
+    const __m512d g3 = _mm512_mul_pd(g1, g2);
+    const __m512d g5 = _mm512_mul_pd(g3, g2);
+    const __m512d g7 = _mm512_mul_pd(g5, g2);
+    const __m512d sxx = _mm512_loadu_pd(&L.sxx[j]), syy = _mm512_loadu_pd(&L.syy[j]),
+                  szz = _mm512_loadu_pd(&L.szz[j]), sxy = _mm512_loadu_pd(&L.sxy[j]),
+                  sxz = _mm512_loadu_pd(&L.sxz[j]), syz = _mm512_loadu_pd(&L.syz[j]);
+    const __m512d sdx = _mm512_fmadd_pd(sxx, dx, _mm512_fmadd_pd(sxy, dy, _mm512_mul_pd(sxz, dz)));
+    const __m512d sdy = _mm512_fmadd_pd(sxy, dx, _mm512_fmadd_pd(syy, dy, _mm512_mul_pd(syz, dz)));
+    const __m512d sdz = _mm512_fmadd_pd(sxz, dx, _mm512_fmadd_pd(syz, dy, _mm512_mul_pd(szz, dz)));
+    const __m512d dsd = _mm512_fmadd_pd(dx, sdx, _mm512_fmadd_pd(dy, sdy, _mm512_mul_pd(dz, sdz)));
+    const __m512d m = _mm512_loadu_pd(&L.nm[j]), tr = _mm512_loadu_pd(&L.ntr[j]);
+    // radial = -M g3 + 1.5 tr g5 - 7.5 dsd g7
+    __m512d radial = _mm512_fmsub_pd(c15, _mm512_mul_pd(tr, g5), _mm512_mul_pd(m, g3));
+    radial = _mm512_fnmadd_pd(c75, _mm512_mul_pd(dsd, g7), radial);
+    const __m512d t5 = _mm512_mul_pd(c3, g5);
+    ax = _mm512_fmadd_pd(radial, dx, _mm512_fmadd_pd(t5, sdx, ax));
+    ay = _mm512_fmadd_pd(radial, dy, _mm512_fmadd_pd(t5, sdy, ay));
+    az = _mm512_fmadd_pd(radial, dz, _mm512_fmadd_pd(t5, sdz, az));
+    // phi = -M g1 + 0.5 tr g3 - 1.5 dsd g5
+    __m512d p = _mm512_fmsub_pd(c05, _mm512_mul_pd(tr, g3), _mm512_mul_pd(m, g1));
+    p = _mm512_fnmadd_pd(c15, _mm512_mul_pd(dsd, g5), p);
+    ph = _mm512_add_pd(ph, p);
+  }
+  out[0] += _mm512_reduce_add_pd(ax);
+  out[1] += _mm512_reduce_add_pd(ay);
+  out[2] += _mm512_reduce_add_pd(az);
+  out[3] += _mm512_reduce_add_pd(ph);
+}
+
+__attribute__((target("avx512f"))) void particles_avx512(const Lists& L, const double* xi,
+                                                         double ei, std::int64_t self,
+                                                         double* out) {
+  const __m512d X = _mm512_set1_pd(xi[0]), Y = _mm512_set1_pd(xi[1]), Z = _mm512_set1_pd(xi[2]);
+  const __m512d E = _mm512_set1_pd(ei);
+  const __m512i S = _mm512_set1_epi64(self);
+  __m512d ax = _mm512_setzero_pd(), ay = ax, az = ax, ph = ax;
+  const std::size_t n = L.pm.size();
+  for (std::size_t j = 0; j < n; j += W) {
+    const __m512d dx = _mm512_sub_pd(_mm512_loadu_pd(&L.px[j]), X);
+    const __m512d dy = _mm512_sub_pd(_mm512_loadu_pd(&L.py[j]), Y);
+    const __m512d dz = _mm512_sub_pd(_mm512_loadu_pd(&L.pz[j]), Z);
+    const __m512d e = _mm512_max_pd(E, _mm512_loadu_pd(&L.peps[j]));
+    const __mmask8 keep = _mm512_cmpneq_epi64_mask(_mm512_loadu_si512(&L.pidx[j]), S);
+    __m512d r2 = _mm512_mul_pd(e, e);
+    r2 = _mm512_fmadd_pd(dx, dx, r2);
+    r2 = _mm512_fmadd_pd(dy, dy, r2);
+    r2 = _mm512_fmadd_pd(dz, dz, r2);
+    // The masked-out self term keeps r2 from being used (it may be 0 at eps = 0).
+    r2 = _mm512_mask_mov_pd(_mm512_set1_pd(1.0), keep, r2);
+    const __m512d rinv = rsqrt_nr(r2);
+    const __m512d mr = _mm512_maskz_mul_pd(keep, _mm512_loadu_pd(&L.pm[j]), rinv);
+    const __m512d mr3 = _mm512_mul_pd(mr, _mm512_mul_pd(rinv, rinv));
+    ax = _mm512_fmadd_pd(mr3, dx, ax);
+    ay = _mm512_fmadd_pd(mr3, dy, ay);
+    az = _mm512_fmadd_pd(mr3, dz, az);
+    ph = _mm512_sub_pd(ph, mr);
+  }
+  out[0] += _mm512_reduce_add_pd(ax);
+  out[1] += _mm512_reduce_add_pd(ay);
+  out[2] += _mm512_reduce_add_pd(az);
+  out[3] += _mm512_reduce_add_pd(ph);
+}
+
+bool cpu_has_avx512() {
+  static const bool has = __builtin_cpu_supports("avx512f");
+  return has;
+}
+#else
+bool cpu_has_avx512() { return false; }
+#endif
+
+inline double sq(double x) { return x * x; }
+
+// Squared distance from point c to the box [lo, hi].
+inline double point_box2(const double* c, const double* lo, const double* hi) {
+  double d2 = 0;
+  for (int a = 0; a < 3; ++a) d2 += sq(std::max({lo[a] - c[a], 0.0, c[a] - hi[a]}));
+  return d2;
+}
+
+// Squared distance between boxes (0 when they touch or overlap).
+inline double box_box2(const double* lo1, const double* hi1, const double* lo2, const double* hi2) {
+  double d2 = 0;
+  for (int a = 0; a < 3; ++a) d2 += sq(std::max({lo1[a] - hi2[a], 0.0, lo2[a] - hi1[a]}));
+  return d2;
+}
+
+}  // namespace
+
+bool simd_available() { return cpu_has_avx512(); }
+
+double moments(std::int64_t n_nodes, const std::int64_t* begin, const std::int64_t* end,
+               const std::int64_t* next, const Sources& s, double theta, double* rec, double* quad,
+               int threads) {
+  const int nt = thread_count(threads);
+  // Leaves from their particles: two passes (centre of mass, then moments about it).
+#pragma omp parallel for num_threads(nt) schedule(static)
+  for (std::int64_t i = 0; i < n_nodes; ++i) {
+    if (next[i] != i + 1) continue;
+    double m = 0, c[3] = {0, 0, 0}, l[3], h[3], e = 0;
+    for (int a = 0; a < 3; ++a) l[a] = h[a] = s.pos[3 * begin[i] + a];
+    for (std::int64_t k = begin[i]; k < end[i]; ++k) {
+      m += s.mass[k];
+      e = std::max(e, s.eps[k]);
+      for (int a = 0; a < 3; ++a) {
+        const double x = s.pos[3 * k + a];
+        c[a] += s.mass[k] * x;
+        l[a] = std::min(l[a], x);
+        h[a] = std::max(h[a], x);
+      }
+    }
+    for (int a = 0; a < 3; ++a) c[a] /= m;
+    double q[6] = {0, 0, 0, 0, 0, 0};
+    for (std::int64_t k = begin[i]; k < end[i]; ++k) {
+      const double x = s.pos[3 * k] - c[0], y = s.pos[3 * k + 1] - c[1], z = s.pos[3 * k + 2] - c[2];
+      const double mk = s.mass[k];
+      q[0] += mk * x * x;
+      q[1] += mk * y * y;
+      q[2] += mk * z * z;
+      q[3] += mk * x * y;
+      q[4] += mk * x * z;
+      q[5] += mk * y * z;
+    }
+    double* r = rec + rec_width * i;
+    r[MASS] = m;
+    r[EPS] = e;
+    for (int a = 0; a < 3; ++a) {
+      r[CX + a] = c[a];
+      r[LO + a] = l[a];
+      r[HI + a] = h[a];
+    }
+    for (int a = 0; a < 6; ++a) quad[6 * i + a] = q[a];
+  }
+  // Internal nodes from their children (children follow their parent in
+  // pre-order, so a reverse sweep sees them first); parallel-axis theorem.
+  auto combine = [&](std::int64_t i) {
+    if (next[i] == i + 1) return;
+    double* r = rec + rec_width * i;
+    const double* r1 = rec + rec_width * (i + 1);
+    double m = 0, c[3] = {0, 0, 0}, e = 0;
+    double l[3] = {r1[LO], r1[LO + 1], r1[LO + 2]}, h[3] = {r1[HI], r1[HI + 1], r1[HI + 2]};
+    for (std::int64_t ch = i + 1; ch < next[i]; ch = next[ch]) {
+      const double* rc = rec + rec_width * ch;
+      m += rc[MASS];
+      e = std::max(e, rc[EPS]);
+      for (int a = 0; a < 3; ++a) {
+        c[a] += rc[MASS] * rc[CX + a];
+        l[a] = std::min(l[a], rc[LO + a]);
+        h[a] = std::max(h[a], rc[HI + a]);
+      }
+    }
+    for (int a = 0; a < 3; ++a) c[a] /= m;
+    double q[6] = {0, 0, 0, 0, 0, 0};
+    for (std::int64_t ch = i + 1; ch < next[i]; ch = next[ch]) {
+      const double* rc = rec + rec_width * ch;
+      const double x = rc[CX] - c[0], y = rc[CY] - c[1], z = rc[CZ] - c[2];
+      const double mc = rc[MASS];
+      const double* qc = quad + 6 * ch;
+      q[0] += qc[0] + mc * x * x;
+      q[1] += qc[1] + mc * y * y;
+      q[2] += qc[2] + mc * z * z;
+      q[3] += qc[3] + mc * x * y;
+      q[4] += qc[4] + mc * x * z;
+      q[5] += qc[5] + mc * y * z;
+    }
+    r[MASS] = m;
+    r[EPS] = e;
+    for (int a = 0; a < 3; ++a) {
+      r[CX + a] = c[a];
+      r[LO + a] = l[a];
+      r[HI + a] = h[a];
+    }
+    for (int a = 0; a < 6; ++a) quad[6 * i + a] = q[a];
+  };
+  // Subtrees of <= cutoff particles are swept in parallel, the nodes above
+  // them afterwards.
+  const std::int64_t n_src = n_nodes ? end[0] - begin[0] : 0;
+  const std::int64_t cutoff = std::max<std::int64_t>(4096, n_src / (16 * nt));
+  std::vector<std::int64_t> tasks, top;
+  for (std::int64_t i = 0; i < n_nodes;) {
+    if (end[i] - begin[i] <= cutoff || next[i] == i + 1) {
+      tasks.push_back(i);
+      i = next[i];
+    } else {
+      top.push_back(i);
+      ++i;
+    }
+  }
+#pragma omp parallel for num_threads(nt) schedule(dynamic, 1)
+  for (std::size_t k = 0; k < tasks.size(); ++k)
+    for (std::int64_t i = next[tasks[k]] - 1; i >= tasks[k]; --i) combine(i);
+  for (auto it = top.rbegin(); it != top.rend(); ++it) combine(*it);
+  // Opening radius l / theta + delta (stored squared).
+  double size = 0;
+#pragma omp parallel for num_threads(nt) schedule(static) reduction(+ : size)
+  for (std::int64_t i = 0; i < n_nodes; ++i) {
+    double* r = rec + rec_width * i;
+    double l = 0, d2 = 0;
+    for (int a = 0; a < 3; ++a) {
+      l = std::max(l, r[HI + a] - r[LO + a]);
+      d2 += sq(r[CX + a] - 0.5 * (r[LO + a] + r[HI + a]));
+    }
+    r[OPEN2] = sq(l / theta + std::sqrt(d2));
+    size += l;
+  }
+  return size;
+}
+
+std::int64_t groups(std::int64_t n_nodes, const std::int64_t* begin, const std::int64_t* end,
+                    const std::int64_t* next, std::int64_t group_size, std::int64_t* offset,
+                    std::int64_t* group_of) {
+  std::int64_t g = 0, i = 0;
+  while (i < n_nodes) {
+    if (end[i] - begin[i] <= group_size || next[i] == i + 1) {
+      offset[g] = begin[i];
+      for (std::int64_t k = begin[i]; k < end[i]; ++k) group_of[k] = g;
+      ++g;
+      i = next[i];
+    } else {
+      ++i;
+    }
+  }
+  offset[g] = n_nodes > 0 ? end[0] : 0;
+  return g;
+}
+
+Counts walk(const Params& p, const Nodes& nd, const Sources& s, const Targets& t, double* acc,
+            double* pot) {
+  const int nt = thread_count(p.threads);
+  const bool plummer = p.softening == Softening::plummer;
+  const bool simd = p.simd && plummer && cpu_has_avx512();
+  std::int64_t npp = 0, npn = 0;
+#pragma omp parallel num_threads(nt) reduction(+ : npp, npn)
+  {
+    Lists L;
+#pragma omp for schedule(dynamic, 1)
+    for (std::int64_t g = 0; g < t.n_groups; ++g) {
+      const std::int64_t g0 = t.offset[g], g1 = t.offset[g + 1];
+      if (g1 <= g0) continue;
+      double glo[3], ghi[3], geps = 0;
+      for (int a = 0; a < 3; ++a) glo[a] = ghi[a] = t.pos[3 * g0 + a];
+      for (std::int64_t k = g0; k < g1; ++k) {
+        geps = std::max(geps, t.eps[k]);
+        for (int a = 0; a < 3; ++a) {
+          glo[a] = std::min(glo[a], t.pos[3 * k + a]);
+          ghi[a] = std::max(ghi[a], t.pos[3 * k + a]);
+        }
+      }
+      L.clear();
+      std::int64_t i = 0;
+      while (i < nd.n) {
+        const double* r = nd.rec + rec_width * i;
+        bool use = point_box2(r + CX, glo, ghi) > r[OPEN2];
+        if (use) {
+          const double bb = box_box2(r + LO, r + HI, glo, ghi);
+          use = plummer ? bb > 0 : bb > sq(2.8 * std::max(geps, r[EPS]));
+        }
+        if (use) {
+          L.add_node(nd, i, p.quadrupole);
+          i = nd.next[i];
+        } else if (nd.next[i] == i + 1) {
+          L.add_particles(s, nd.begin[i], nd.end[i]);
+          i = nd.next[i];
+        } else {
+          ++i;
+        }
+      }
+      L.pad();
+      for (std::int64_t k = g0; k < g1; ++k) {
+        double out[4] = {0, 0, 0, 0};
+        const double* xi = t.pos + 3 * k;
+        const std::int64_t self = t.self ? t.self[k] : -1;
+#if defined(TREE_HAVE_AVX512)
+        if (simd) {
+          nodes_avx512(L, xi, t.eps[k], out);
+          particles_avx512(L, xi, t.eps[k], self, out);
+        } else
+#endif
+        {
+          nodes_scalar(L, xi, t.eps[k], plummer, out);
+          particles_scalar(L, xi, t.eps[k], self, plummer, out);
+        }
+        for (int a = 0; a < 3; ++a) acc[3 * k + a] = p.G * out[a];
+        pot[k] = p.G * out[3];
+        npn += static_cast<std::int64_t>(L.nn);
+        npp += static_cast<std::int64_t>(L.np) - (self >= 0 ? 1 : 0);
+      }
+    }
+  }
+  return Counts{npp, npn};
+}
+
+}  // namespace tree_gravity
