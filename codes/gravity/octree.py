@@ -7,17 +7,22 @@ targets" for three kinds of target:
 
 * the whole set (``field()``): targets are the tree's own groups;
 * an index subset (``field(targets)``): only the groups that hold an active
-  particle are walked, each with its active members only, so the cost is
-  O(N_active x interactions) plus an O(N_active log N_active) sort;
+  particle are walked, and only their active members are evaluated, so the
+  cost is O(N_active x interactions) plus an O(N_active log N_active) sort.
+  A group's interaction list is made for its whole tree node, so every
+  particle gets bit for bit the force of a full evaluation whichever
+  particles are active with it (FAST's results do not depend on the active
+  set);
 * arbitrary points (``field_at(points)``), grouped by their own Morton order.
 
 Tree reuse (design.md section 4): ``refresh(positions)`` keeps the topology
 and recomputes every node's moments and particle bounding box (O(N), no
 sort). The opening criterion is evaluated on those actual bounds, so a
 refreshed tree gives forces of the same accuracy as a fresh one; only its
-cost rises as nodes spread. The quality measure is the sum over nodes of the
-largest side of their bounding box, relative to its value at the last build:
-:meth:`refresh` rebuilds when it exceeds ``rebuild_growth``.
+cost rises as nodes spread. The quality measure ``growth`` is the mean over
+nodes of the largest side of their bounding box relative to its value at the
+last build (1 for a fresh tree): :meth:`refresh` rebuilds when it exceeds
+``rebuild_growth``.
 """
 
 from __future__ import annotations
@@ -58,8 +63,10 @@ class TreeCounters:
 class TreeField:
     """The field of N softened point masses, evaluated by a group tree walk.
 
-    ``eps`` is a scalar or one softening length per particle (pairs use
-    max(eps_i, eps_j), nodes max(eps_i, max eps in the node), as GADGET-2).
+    ``eps`` is a scalar or one softening length per particle: pairs use
+    max(eps_i, eps_j) (GADGET-2); Plummer nodes soften with
+    max(eps_i^2, mass-weighted mean eps_j^2) (tree_gravity.hpp), spline
+    nodes are used only where they are Newtonian.
     """
 
     def __init__(self, positions, masses, eps, *, theta: float = 0.7, softening: str = "plummer",
@@ -91,6 +98,7 @@ class TreeField:
     lo = property(lambda self: self.rec[:, 4:7], doc="low corner of each node's particle bounding box")
     hi = property(lambda self: self.rec[:, 8:11], doc="high corner of each node's particle bounding box")
     eps_max = property(lambda self: self.rec[:, 11], doc="largest softening length in each node")
+    eps2_mean = property(lambda self: self.rec[:, 12], doc="mass-weighted mean eps^2 of each node")
 
     # building and refreshing ------------------------------------------------
     @staticmethod
@@ -133,24 +141,19 @@ class TreeField:
         self.rec = np.empty((nn, _core.tree_rec_width))
         self.quad = np.empty((nn, 6))
         offset = np.empty(n + 1, dtype=np.int64)
+        node = np.empty(n, dtype=np.int64)
         self.group_of = np.empty(n, dtype=np.int64)
-        ng = _core.tree_groups(self.begin, self.end, self.next, self.group_size, offset, self.group_of)
+        ng = _core.tree_groups(self.begin, self.end, self.next, self.group_size, offset, node, self.group_of)
         self.group_offset = offset[: ng + 1].copy()
+        self.group_node = node[:ng].copy()
         self.self_slots = np.arange(n, dtype=np.int64)
-        self._moments()
-        self.size_at_build = self.size
+        self.size_at_build = np.empty(nn)
+        self.growth = _core.tree_moments(self.begin, self.end, self.next, self.pos, self.mass, self.eps,
+                                         self.theta, self.rec, self.quad, self.size_at_build, None, self.threads)
         c = self.counters
         c.builds += 1
         c.seconds_build += _time.perf_counter() - t0
 
-    def _moments(self) -> None:
-        self.size = _core.tree_moments(self.begin, self.end, self.next, self.pos, self.mass, self.eps, self.theta,
-                                       self.rec, self.quad, self.threads)
-
-    @property
-    def growth(self) -> float:
-        """Sum of node sizes relative to the last build (1 for a fresh tree)."""
-        return self.size / self.size_at_build if self.size_at_build > 0 else 1.0
 
     def refresh(self, positions) -> bool:
         """Take new positions of the same particles; rebuild only if the tree degraded.
@@ -165,7 +168,8 @@ class TreeField:
             raise ParticleError(f"tree: particle {i} has a non-finite position")
         t0 = _time.perf_counter()
         _core.octree_gather(self.order, x, self.pos, self.threads)
-        self._moments()
+        self.growth = _core.tree_moments(self.begin, self.end, self.next, self.pos, self.mass, self.eps,
+                                         self.theta, self.rec, self.quad, None, self.size_at_build, self.threads)
         self.counters.refreshes += 1
         self.counters.seconds_refresh += _time.perf_counter() - t0
         if self.growth > self.rebuild_growth:
@@ -178,13 +182,13 @@ class TreeField:
         return False
 
     # walking ------------------------------------------------------------------
-    def _walk(self, tpos, teps, tself, offset) -> tuple[np.ndarray, np.ndarray]:
+    def _walk(self, tpos, teps, tself, offset, group_node) -> tuple[np.ndarray, np.ndarray]:
         acc = np.empty_like(tpos)
         pot = np.empty(len(tpos))
         t0 = _time.perf_counter()
         pp, pn = _core.tree_walk(self.begin, self.end, self.next, self.rec, self.quad, self.pos, self.mass,
                                  self.eps, tpos, teps,
-                                 tself, offset, acc, pot, self.G, SOFTENINGS.index(self.softening),
+                                 tself, offset, group_node, acc, pot, self.G, SOFTENINGS.index(self.softening),
                                  self.quadrupole, self.threads, True)
         c = self.counters
         c.walks += 1
@@ -197,7 +201,7 @@ class TreeField:
     def field(self, targets=None) -> Field:
         """Field at the tree's own particles ``targets`` (original indices; None: all), self term excluded."""
         if targets is None:
-            acc_s, pot_s = self._walk(self.pos, self.eps, self.self_slots, self.group_offset)
+            acc_s, pot_s = self._walk(self.pos, self.eps, self.self_slots, self.group_offset, self.group_node)
             acc = np.empty_like(acc_s)
             acc[self.order] = acc_s
             pot = np.empty_like(pot_s)
@@ -217,7 +221,8 @@ class TreeField:
         gid = self.group_of[s]
         cuts = np.flatnonzero(gid[1:] != gid[:-1]) + 1
         offset = np.concatenate(([0], cuts, [len(s)])).astype(np.int64)
-        acc_s, pot_s = self._walk(self.pos[s], self.eps[s], s, offset)
+        # each group's list is made for its whole tree node: the same forces as a full evaluation
+        acc_s, pot_s = self._walk(self.pos[s], self.eps[s], s, offset, self.group_node[gid[offset[:-1]]])
         acc = np.empty_like(acc_s)
         acc[perm] = acc_s
         pot = np.empty_like(pot_s)
@@ -237,10 +242,11 @@ class TreeField:
         t = _core.octree_build(p, self.group_size, self.threads)
         order = t["order"]
         offset = np.empty(len(p) + 1, dtype=np.int64)
+        node = np.empty(len(p), dtype=np.int64)
         gof = np.empty(len(p), dtype=np.int64)
-        ng = _core.tree_groups(t["begin"], t["end"], t["next"], self.group_size, offset, gof)
+        ng = _core.tree_groups(t["begin"], t["end"], t["next"], self.group_size, offset, node, gof)
         tpos = p[order]
-        acc_s, pot_s = self._walk(tpos, e[order].copy(), None, offset[: ng + 1].copy())
+        acc_s, pot_s = self._walk(tpos, e[order].copy(), None, offset[: ng + 1].copy(), None)
         acc = np.empty_like(acc_s)
         acc[order] = acc_s
         pot = np.empty_like(pot_s)

@@ -133,8 +133,10 @@ static void octree_gather(Idx order, nb::ndarray<const double, nb::c_contig, nb:
 static double tree_moments(Idx begin, Idx end, Idx next, Vec3 pos, Vec mass, Vec eps, double theta,
                            nb::ndarray<double, nb::shape<-1, tree_gravity::rec_width>, nb::c_contig,
                                        nb::device::cpu> rec,
-                           Out6 quad, int threads) {
+                           Out6 quad, std::optional<Out> size, std::optional<Vec> size_ref, int threads) {
   const std::size_t n = begin.shape(0), N = pos.shape(0);
+  if (size) need_rows("size", size->shape(0), n);
+  if (size_ref) need_rows("size_ref", size_ref->shape(0), n);
   for (auto [w, r] : {std::pair{"end", end.shape(0)}, {"next", next.shape(0)}, {"rec", rec.shape(0)},
                       {"quad", quad.shape(0)}})
     need_rows(w, r, n);
@@ -144,27 +146,29 @@ static double tree_moments(Idx begin, Idx end, Idx next, Vec3 pos, Vec mass, Vec
   tree_gravity::Sources s{static_cast<std::int64_t>(N), pos.data(), mass.data(), eps.data()};
   nb::gil_scoped_release release;
   return tree_gravity::moments(static_cast<std::int64_t>(n), begin.data(), end.data(), next.data(), s, theta,
-                               rec.data(), quad.data(), threads);
+                               rec.data(), quad.data(), size ? size->data() : nullptr,
+                               size_ref ? size_ref->data() : nullptr, threads);
 }
 
 static std::int64_t tree_groups(Idx begin, Idx end, Idx next, std::int64_t group_size, OutIdx offset,
-                                OutIdx group_of) {
+                                OutIdx node, OutIdx group_of) {
   const std::size_t n = begin.shape(0);
   need_rows("end", end.shape(0), n);
   need_rows("next", next.shape(0), n);
   const std::size_t N = n ? static_cast<std::size_t>(end.data()[0]) : 0;
   need_rows("group_of", group_of.shape(0), N);
   need_rows("offset", offset.shape(0), N + 1);
+  need_rows("node", node.shape(0), N);
   if (group_size < 1) throw std::invalid_argument("group_size must be >= 1");
   return tree_gravity::groups(static_cast<std::int64_t>(n), begin.data(), end.data(), next.data(), group_size,
-                              offset.data(), group_of.data());
+                              offset.data(), node.data(), group_of.data());
 }
 
 static nb::tuple tree_walk(Idx begin, Idx end, Idx next,
                            nb::ndarray<const double, nb::shape<-1, tree_gravity::rec_width>, nb::c_contig,
                                        nb::device::cpu> rec,
                            Vec6 quad, Vec3 pos, Vec mass, Vec eps, Vec3 tpos, Vec teps,
-                           std::optional<Idx> tself, Idx offset, Out3 acc, Out pot, double G, int softening,
+                           std::optional<Idx> tself, Idx offset, std::optional<Idx> group_node, Out3 acc, Out pot, double G, int softening,
                            bool quadrupole, int threads, bool simd) {
   const std::size_t n = begin.shape(0), N = pos.shape(0), M = tpos.shape(0);
   for (auto [w, r] : {std::pair{"end", end.shape(0)}, {"next", next.shape(0)}, {"rec", rec.shape(0)},
@@ -179,13 +183,19 @@ static nb::tuple tree_walk(Idx begin, Idx end, Idx next,
   if (offset.shape(0) < 1 || offset.data()[offset.shape(0) - 1] != static_cast<std::int64_t>(M) ||
       offset.data()[0] != 0)
     throw std::invalid_argument("offset must run from 0 to the number of targets");
+  if (group_node) {
+    need_rows("group_node", group_node->shape(0), offset.shape(0) - 1);
+    for (std::size_t g = 0; g + 1 < offset.shape(0); ++g)
+      if (group_node->data()[g] < 0 || group_node->data()[g] >= static_cast<std::int64_t>(n))
+        throw std::invalid_argument("group_node holds an index outside the tree");
+  }
   if (softening != 0 && softening != 1) throw std::invalid_argument("softening must be 0 (plummer) or 1 (spline)");
   tree_gravity::Nodes nd{static_cast<std::int64_t>(n), begin.data(), end.data(), next.data(), rec.data(),
                          quad.data()};
   tree_gravity::Sources s{static_cast<std::int64_t>(N), pos.data(), mass.data(), eps.data()};
   tree_gravity::Targets t{static_cast<std::int64_t>(M), tpos.data(), teps.data(),
                           tself ? tself->data() : nullptr, static_cast<std::int64_t>(offset.shape(0)) - 1,
-                          offset.data()};
+                          offset.data(), group_node ? group_node->data() : nullptr};
   tree_gravity::Params p;
   p.G = G;
   p.softening = static_cast<tree_gravity::Softening>(softening);
@@ -242,17 +252,19 @@ NB_MODULE(_core, m) {
   m.def("tree_moments", &tree_moments, nb::arg("begin").noconvert(), nb::arg("end").noconvert(),
         nb::arg("next").noconvert(), nb::arg("pos").noconvert(), nb::arg("mass").noconvert(),
         nb::arg("eps").noconvert(), nb::arg("theta"), nb::arg("rec").noconvert(), nb::arg("quad").noconvert(),
-        nb::arg("threads"),
-        "Node records (centre of mass, mass, bounds, opening radius^2, max softening) and second moments "
-        "(writes rec, quad); returns the summed node size.");
+        nb::arg("size").none().noconvert(), nb::arg("size_ref").none().noconvert(), nb::arg("threads"),
+        "Node records and second moments (writes rec, quad, size); returns the mean node growth "
+        "l / l_ref (1 without size_ref).");
   m.def("tree_groups", &tree_groups, nb::arg("begin").noconvert(), nb::arg("end").noconvert(),
         nb::arg("next").noconvert(), nb::arg("group_size"), nb::arg("offset").noconvert(),
-        nb::arg("group_of").noconvert(), "Target groups of the tree; returns their number.");
+        nb::arg("node").noconvert(), nb::arg("group_of").noconvert(),
+        "Target groups of the tree (offsets, tree node, group of each slot); returns their number.");
   m.def("tree_walk", &tree_walk, nb::arg("begin").noconvert(), nb::arg("end").noconvert(),
         nb::arg("next").noconvert(), nb::arg("rec").noconvert(), nb::arg("quad").noconvert(),
         nb::arg("pos").noconvert(),
         nb::arg("mass").noconvert(), nb::arg("eps").noconvert(), nb::arg("tpos").noconvert(),
         nb::arg("teps").noconvert(), nb::arg("tself").none().noconvert(), nb::arg("offset").noconvert(),
+        nb::arg("group_node").none().noconvert(),
         nb::arg("acc").noconvert(), nb::arg("pot").noconvert(), nb::arg("G"), nb::arg("softening"),
         nb::arg("quadrupole"), nb::arg("threads"), nb::arg("simd"),
         "Group tree walk: accelerations and potentials of grouped targets; returns (n_pp, n_pn).");

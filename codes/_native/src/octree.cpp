@@ -12,6 +12,11 @@
 namespace octree {
 namespace {
 
+// Below this many items a loop runs on one thread: a parallel region costs
+// more than it saves, and on a loaded machine every barrier can wait a whole
+// scheduler slice for a descheduled thread.
+constexpr std::int64_t min_parallel = 32768;
+
 // Spread the low 21 bits of v to every third bit (Morton 1966 interleave).
 inline std::uint64_t spread3(std::uint64_t v) {
   v &= 0x1fffffULL;
@@ -157,7 +162,7 @@ void build(std::int64_t n, const double* pos, int leaf_size, int threads, Tree& 
   t.order.resize(n);
   const double scale = static_cast<double>(1ULL << key_bits) / size;
   const double top = static_cast<double>((1ULL << key_bits) - 1);
-#pragma omp parallel for num_threads(threads) schedule(static)
+#pragma omp parallel for num_threads(threads) schedule(static) if (n >= min_parallel)
   for (std::int64_t i = 0; i < n; ++i) {
     std::uint64_t c[3];
     for (int a = 0; a < 3; ++a)
@@ -188,7 +193,7 @@ void node_bounds(std::int64_t n_nodes, const std::int64_t* begin, const std::int
 #if defined(CODES_HAVE_OPENMP)
   if (threads <= 0) threads = omp_get_max_threads();
 #endif
-#pragma omp parallel for num_threads(threads) schedule(static)
+#pragma omp parallel for num_threads(threads) schedule(static) if (n_nodes >= min_parallel / 8)
   for (std::int64_t i = 0; i < n_nodes; ++i) {
     if (next[i] != i + 1) continue;
     double l[3] = {x[3 * begin[i]], x[3 * begin[i] + 1], x[3 * begin[i] + 2]};
@@ -222,7 +227,7 @@ void gather(std::int64_t n, const std::int64_t* order, const double* src, int wi
 #if defined(CODES_HAVE_OPENMP)
   if (threads <= 0) threads = omp_get_max_threads();
 #endif
-#pragma omp parallel for num_threads(threads) schedule(static)
+#pragma omp parallel for num_threads(threads) schedule(static) if (n >= min_parallel)
   for (std::int64_t k = 0; k < n; ++k)
     for (int a = 0; a < width; ++a) dst[width * k + a] = src[width * order[k] + a];
 }

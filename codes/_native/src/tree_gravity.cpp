@@ -19,6 +19,12 @@ namespace {
 
 constexpr int W = 8;  // list padding: one AVX-512 register of doubles
 
+// Below these sizes a loop runs on one thread (a parallel region would cost
+// more than it saves; on a loaded machine each barrier may wait a scheduler
+// slice for a descheduled thread).
+constexpr std::int64_t min_parallel_nodes = 4096;
+constexpr std::int64_t min_parallel_targets = 64;
+
 int thread_count(int threads) {
 #if defined(CODES_HAVE_OPENMP)
   return threads > 0 ? threads : omp_get_max_threads();
@@ -55,13 +61,13 @@ inline void spline_fw(double r2, double h, double& f, double& w) {
 // Interaction lists of one target group, structure of arrays, padded to a
 // multiple of W with massless entries (eps = 1 keeps them finite).
 struct Lists {
-  std::vector<double> nx, ny, nz, nm, sxx, syy, szz, sxy, sxz, syz, ntr, neps;
+  std::vector<double> nx, ny, nz, nm, sxx, syy, szz, sxy, sxz, syz, ntr, ne2;
   std::vector<double> px, py, pz, pm, peps;
   std::vector<std::int64_t> pidx;
   std::size_t nn = 0, np = 0;
 
   void clear() {
-    for (auto* v : {&nx, &ny, &nz, &nm, &sxx, &syy, &szz, &sxy, &sxz, &syz, &ntr, &neps}) v->clear();
+    for (auto* v : {&nx, &ny, &nz, &nm, &sxx, &syy, &szz, &sxy, &sxz, &syz, &ntr, &ne2}) v->clear();
     for (auto* v : {&px, &py, &pz, &pm, &peps}) v->clear();
     pidx.clear();
   }
@@ -80,7 +86,7 @@ struct Lists {
     sxz.push_back(quad ? q[4] : z);
     syz.push_back(quad ? q[5] : z);
     ntr.push_back(quad ? q[0] + q[1] + q[2] : z);
-    neps.push_back(r[EPS]);
+    ne2.push_back(r[EPS2]);
   }
   void add_particles(const Sources& s, std::int64_t b, std::int64_t e) {
     for (std::int64_t j = b; j < e; ++j) {
@@ -97,7 +103,7 @@ struct Lists {
     np = pm.size();
     while (nm.size() % W) {
       for (auto* v : {&nx, &ny, &nz, &nm, &sxx, &syy, &szz, &sxy, &sxz, &syz, &ntr}) v->push_back(0.0);
-      neps.push_back(1.0);
+      ne2.push_back(1.0);
     }
     while (pm.size() % W) {
       for (auto* v : {&px, &py, &pz, &pm}) v->push_back(0.0);
@@ -113,8 +119,8 @@ void nodes_scalar(const Lists& L, const double* xi, double ei, bool plummer, dou
   double ax = 0, ay = 0, az = 0, ph = 0;
   for (std::size_t j = 0; j < L.nn; ++j) {
     const double dx = xi[0] - L.nx[j], dy = xi[1] - L.ny[j], dz = xi[2] - L.nz[j];
-    const double e = plummer ? std::max(ei, L.neps[j]) : 0.0;
-    const double r2 = dx * dx + dy * dy + dz * dz + e * e;
+    const double e2 = plummer ? std::max(ei * ei, L.ne2[j]) : 0.0;
+    const double r2 = dx * dx + dy * dy + dz * dz + e2;
     const double g1 = 1.0 / std::sqrt(r2);
     const double g2 = g1 * g1;
     const double g3 = g1 * g2, g5 = g3 * g2, g7 = g5 * g2;
@@ -176,7 +182,7 @@ __attribute__((target("avx512f"))) inline __m512d rsqrt_nr(__m512d r2) {
 __attribute__((target("avx512f"))) void nodes_avx512(const Lists& L, const double* xi, double ei,
                                                      double* out) {
   const __m512d X = _mm512_set1_pd(xi[0]), Y = _mm512_set1_pd(xi[1]), Z = _mm512_set1_pd(xi[2]);
-  const __m512d E = _mm512_set1_pd(ei);
+  const __m512d E2 = _mm512_set1_pd(ei * ei);
   const __m512d c15 = _mm512_set1_pd(1.5), c3 = _mm512_set1_pd(3.0), c75 = _mm512_set1_pd(7.5),
                 c05 = _mm512_set1_pd(0.5);
   __m512d ax = _mm512_setzero_pd(), ay = ax, az = ax, ph = ax;
@@ -185,8 +191,7 @@ __attribute__((target("avx512f"))) void nodes_avx512(const Lists& L, const doubl
     const __m512d dx = _mm512_sub_pd(X, _mm512_loadu_pd(&L.nx[j]));
     const __m512d dy = _mm512_sub_pd(Y, _mm512_loadu_pd(&L.ny[j]));
     const __m512d dz = _mm512_sub_pd(Z, _mm512_loadu_pd(&L.nz[j]));
-    const __m512d e = _mm512_max_pd(E, _mm512_loadu_pd(&L.neps[j]));
-    __m512d r2 = _mm512_mul_pd(e, e);
+    __m512d r2 = _mm512_max_pd(E2, _mm512_loadu_pd(&L.ne2[j]));
     r2 = _mm512_fmadd_pd(dx, dx, r2);
     r2 = _mm512_fmadd_pd(dy, dy, r2);
     r2 = _mm512_fmadd_pd(dz, dz, r2);
@@ -285,17 +290,18 @@ bool simd_available() { return cpu_has_avx512(); }
 
 double moments(std::int64_t n_nodes, const std::int64_t* begin, const std::int64_t* end,
                const std::int64_t* next, const Sources& s, double theta, double* rec, double* quad,
-               int threads) {
+               double* size, const double* size_ref, int threads) {
   const int nt = thread_count(threads);
   // Leaves from their particles: two passes (centre of mass, then moments about it).
-#pragma omp parallel for num_threads(nt) schedule(static)
+#pragma omp parallel for num_threads(nt) schedule(static) if (n_nodes >= min_parallel_nodes)
   for (std::int64_t i = 0; i < n_nodes; ++i) {
     if (next[i] != i + 1) continue;
-    double m = 0, c[3] = {0, 0, 0}, l[3], h[3], e = 0;
+    double m = 0, c[3] = {0, 0, 0}, l[3], h[3], e = 0, e2 = 0;
     for (int a = 0; a < 3; ++a) l[a] = h[a] = s.pos[3 * begin[i] + a];
     for (std::int64_t k = begin[i]; k < end[i]; ++k) {
       m += s.mass[k];
       e = std::max(e, s.eps[k]);
+      e2 += s.mass[k] * s.eps[k] * s.eps[k];
       for (int a = 0; a < 3; ++a) {
         const double x = s.pos[3 * k + a];
         c[a] += s.mass[k] * x;
@@ -318,6 +324,7 @@ double moments(std::int64_t n_nodes, const std::int64_t* begin, const std::int64
     double* r = rec + rec_width * i;
     r[MASS] = m;
     r[EPS] = e;
+    r[EPS2] = e2 / m;
     for (int a = 0; a < 3; ++a) {
       r[CX + a] = c[a];
       r[LO + a] = l[a];
@@ -331,12 +338,13 @@ double moments(std::int64_t n_nodes, const std::int64_t* begin, const std::int64
     if (next[i] == i + 1) return;
     double* r = rec + rec_width * i;
     const double* r1 = rec + rec_width * (i + 1);
-    double m = 0, c[3] = {0, 0, 0}, e = 0;
+    double m = 0, c[3] = {0, 0, 0}, e = 0, e2 = 0;
     double l[3] = {r1[LO], r1[LO + 1], r1[LO + 2]}, h[3] = {r1[HI], r1[HI + 1], r1[HI + 2]};
     for (std::int64_t ch = i + 1; ch < next[i]; ch = next[ch]) {
       const double* rc = rec + rec_width * ch;
       m += rc[MASS];
       e = std::max(e, rc[EPS]);
+      e2 += rc[MASS] * rc[EPS2];
       for (int a = 0; a < 3; ++a) {
         c[a] += rc[MASS] * rc[CX + a];
         l[a] = std::min(l[a], rc[LO + a]);
@@ -359,6 +367,7 @@ double moments(std::int64_t n_nodes, const std::int64_t* begin, const std::int64
     }
     r[MASS] = m;
     r[EPS] = e;
+    r[EPS2] = e2 / m;
     for (int a = 0; a < 3; ++a) {
       r[CX + a] = c[a];
       r[LO + a] = l[a];
@@ -380,13 +389,14 @@ double moments(std::int64_t n_nodes, const std::int64_t* begin, const std::int64
       ++i;
     }
   }
-#pragma omp parallel for num_threads(nt) schedule(dynamic, 1)
+#pragma omp parallel for num_threads(nt) schedule(dynamic, 1) if (n_nodes >= min_parallel_nodes)
   for (std::size_t k = 0; k < tasks.size(); ++k)
     for (std::int64_t i = next[tasks[k]] - 1; i >= tasks[k]; --i) combine(i);
   for (auto it = top.rbegin(); it != top.rend(); ++it) combine(*it);
   // Opening radius l / theta + delta (stored squared).
-  double size = 0;
-#pragma omp parallel for num_threads(nt) schedule(static) reduction(+ : size)
+  double ratio = 0;
+  std::int64_t counted = 0;
+#pragma omp parallel for num_threads(nt) schedule(static) reduction(+ : ratio, counted) if (n_nodes >= min_parallel_nodes)
   for (std::int64_t i = 0; i < n_nodes; ++i) {
     double* r = rec + rec_width * i;
     double l = 0, d2 = 0;
@@ -395,18 +405,23 @@ double moments(std::int64_t n_nodes, const std::int64_t* begin, const std::int64
       d2 += sq(r[CX + a] - 0.5 * (r[LO + a] + r[HI + a]));
     }
     r[OPEN2] = sq(l / theta + std::sqrt(d2));
-    size += l;
+    if (size) size[i] = l;
+    if (size_ref && size_ref[i] > 0) {
+      ratio += l / size_ref[i];
+      ++counted;
+    }
   }
-  return size;
+  return counted ? ratio / static_cast<double>(counted) : 1.0;
 }
 
 std::int64_t groups(std::int64_t n_nodes, const std::int64_t* begin, const std::int64_t* end,
                     const std::int64_t* next, std::int64_t group_size, std::int64_t* offset,
-                    std::int64_t* group_of) {
+                    std::int64_t* node, std::int64_t* group_of) {
   std::int64_t g = 0, i = 0;
   while (i < n_nodes) {
     if (end[i] - begin[i] <= group_size || next[i] == i + 1) {
       offset[g] = begin[i];
+      node[g] = i;
       for (std::int64_t k = begin[i]; k < end[i]; ++k) group_of[k] = g;
       ++g;
       i = next[i];
@@ -424,7 +439,7 @@ Counts walk(const Params& p, const Nodes& nd, const Sources& s, const Targets& t
   const bool plummer = p.softening == Softening::plummer;
   const bool simd = p.simd && plummer && cpu_has_avx512();
   std::int64_t npp = 0, npn = 0;
-#pragma omp parallel num_threads(nt) reduction(+ : npp, npn)
+#pragma omp parallel num_threads(nt) reduction(+ : npp, npn) if (t.m >= min_parallel_targets)
   {
     Lists L;
 #pragma omp for schedule(dynamic, 1)
@@ -432,12 +447,21 @@ Counts walk(const Params& p, const Nodes& nd, const Sources& s, const Targets& t
       const std::int64_t g0 = t.offset[g], g1 = t.offset[g + 1];
       if (g1 <= g0) continue;
       double glo[3], ghi[3], geps = 0;
-      for (int a = 0; a < 3; ++a) glo[a] = ghi[a] = t.pos[3 * g0 + a];
-      for (std::int64_t k = g0; k < g1; ++k) {
-        geps = std::max(geps, t.eps[k]);
+      if (t.group_node) {
+        const double* r = nd.rec + rec_width * t.group_node[g];
+        geps = r[EPS];
         for (int a = 0; a < 3; ++a) {
-          glo[a] = std::min(glo[a], t.pos[3 * k + a]);
-          ghi[a] = std::max(ghi[a], t.pos[3 * k + a]);
+          glo[a] = r[LO + a];
+          ghi[a] = r[HI + a];
+        }
+      } else {
+        for (int a = 0; a < 3; ++a) glo[a] = ghi[a] = t.pos[3 * g0 + a];
+        for (std::int64_t k = g0; k < g1; ++k) {
+          geps = std::max(geps, t.eps[k]);
+          for (int a = 0; a < 3; ++a) {
+            glo[a] = std::min(glo[a], t.pos[3 * k + a]);
+            ghi[a] = std::max(ghi[a], t.pos[3 * k + a]);
+          }
         }
       }
       L.clear();

@@ -26,13 +26,18 @@ namespace tree_gravity {
 
 enum class Softening : int { plummer = 0, spline = 1 };
 
-// One record of 12 doubles per node, the fields a walk reads on every visit
-// together in one place (1.5 cache lines):
+// One record of 13 doubles per node, the fields a walk reads on every visit
+// together in one place:
 //   [0:3] centre of mass, [3] mass, [4:7] particle bounding box low corner,
 //   [7] opening radius squared (l/theta + delta)^2, [8:11] box high corner,
-//   [11] largest softening length in the node.
-constexpr int rec_width = 12;
-enum Rec : int { CX = 0, CY = 1, CZ = 2, MASS = 3, LO = 4, OPEN2 = 7, HI = 8, EPS = 11 };
+//   [11] largest softening length in the node, [12] mass-weighted mean of
+//   eps_j^2 over its particles.
+// A Plummer node interaction softens with e^2 = max(eps_i^2, <eps_j^2>): to
+// first order in e^2/r^2 this is the exact sum of m_j (r^2 + max(eps_i,
+// eps_j)^2)^(-3/2) whenever eps_i is above or below all eps_j of the node,
+// and it is exact for equal softening.
+constexpr int rec_width = 13;
+enum Rec : int { CX = 0, CY = 1, CZ = 2, MASS = 3, LO = 4, OPEN2 = 7, HI = 8, EPS = 11, EPS2 = 12 };
 
 struct Nodes {
   std::int64_t n = 0;
@@ -50,13 +55,20 @@ struct Sources {  // the N tree particles in sorted (Morton) order
   const double* eps = nullptr;   // (N)
 };
 
-struct Targets {  // M targets in groups [offset[g], offset[g+1])
+// M targets in groups [offset[g], offset[g+1]). When group_node is given, group
+// g is (a subset of) tree node group_node[g] and its interaction list is made
+// for the whole node's bounding box, so a particle's force does not depend on
+// which other particles are targets with it (a subset gives the same bits as
+// the full evaluation). Without it (arbitrary points) the list is made for
+// the bounding box of the group's own targets.
+struct Targets {
   std::int64_t m = 0;
-  const double* pos = nullptr;          // (M,3)
-  const double* eps = nullptr;          // (M)
-  const std::int64_t* self = nullptr;   // (M) sorted source slot of the target, or -1
+  const double* pos = nullptr;               // (M,3)
+  const double* eps = nullptr;               // (M)
+  const std::int64_t* self = nullptr;        // (M) sorted source slot of the target, or -1
   std::int64_t n_groups = 0;
-  const std::int64_t* offset = nullptr; // (n_groups + 1)
+  const std::int64_t* offset = nullptr;      // (n_groups + 1)
+  const std::int64_t* group_node = nullptr;  // (n_groups) or null
 };
 
 struct Params {
@@ -73,20 +85,22 @@ struct Counts {
 };
 
 // Node records and second moments from the sorted particles (layouts as in
-// Nodes). O(N + n_nodes).
-// Returns the sum over nodes of the largest side of their bounding box (the
-// tree-quality measure: it grows as particles move away from a fresh build).
+// Nodes). O(N + n_nodes). The largest side l of each node's bounding box is
+// the tree-quality measure: when size_ref (l at the last build, or null) is
+// given, returns the mean of l / l_ref over nodes with l_ref > 0 (1 for a
+// fresh tree; it grows as particles move away from the build's order).
+// size (or null) receives l.
 double moments(std::int64_t n_nodes, const std::int64_t* begin, const std::int64_t* end,
                const std::int64_t* next, const Sources& s, double theta, double* rec,
-               double* quad, int threads);
+               double* quad, double* size, const double* size_ref, int threads);
 
 // Target groups of the whole tree: the largest nodes with <= group_size
 // particles (or leaves). Writes offset (n_groups + 1 entries, capacity
-// n_sources + 1) and group_of (N): the group of each sorted slot. Returns
-// n_groups.
+// n_sources + 1), node (the tree node of each group, capacity n_sources) and
+// group_of (N): the group of each sorted slot. Returns n_groups.
 std::int64_t groups(std::int64_t n_nodes, const std::int64_t* begin, const std::int64_t* end,
                     const std::int64_t* next, std::int64_t group_size, std::int64_t* offset,
-                    std::int64_t* group_of);
+                    std::int64_t* node, std::int64_t* group_of);
 
 // acc (M,3) and pot (M) of the targets from all sources through the tree.
 Counts walk(const Params& p, const Nodes& nodes, const Sources& s, const Targets& t,
