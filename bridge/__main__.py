@@ -3,6 +3,7 @@
     python -m bridge                      # default scene (cluster in a galaxy), summary table
     python -m bridge run cluster_in_galaxy [--t-end MYR] [--n N] [--galaxy-code rebound|direct]
     python -m bridge bench direct         # direct-summation benchmark table
+    python -m bridge bench tree           # tree gravity vs pytreegrav and rebound (--sizes 1e4,1e5)
 """
 
 from __future__ import annotations
@@ -36,12 +37,17 @@ def main(argv=None) -> int:
         p.add_argument("--galaxy-code", choices=["rebound", "direct"], default="rebound")
         p.add_argument("--outputs", type=int, default=5, help="rows in the table (default 5)")
     bench = sub.add_parser("bench", help="run a benchmark")
-    bench.add_argument("name", choices=["direct"])
+    bench.add_argument("name", choices=["direct", "tree"])
+    bench.add_argument("--sizes", type=lambda s: [int(float(v)) for v in s.split(",")], default=None,
+                       help="comma-separated particle numbers, e.g. 1e4,1e5 (default: the bench's own)")
     args = parser.parse_args(argv)
     if args.command == "bench":
         from .bench import BENCHES
 
-        print(BENCHES[args.name]())
+        kwargs = {} if args.sizes is None else {"sizes": tuple(args.sizes)}
+        if any(n <= 0 for n in kwargs.get("sizes", ())):
+            parser.error("--sizes must be positive")
+        print(BENCHES[args.name](**kwargs))
         return 0
     for field in ("t_end", "n", "n_galaxy", "outputs"):
         if getattr(args, field) <= 0:

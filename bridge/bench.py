@@ -21,7 +21,9 @@ from codes._native import _core
 from codes.gravity import direct_field, direct_field_numpy
 from codes.ic import plummer
 
-__all__ = ["bench_direct", "measure_peak"]
+from .bench_tree import bench_tree
+
+__all__ = ["bench_direct", "bench_tree", "measure_peak"]
 
 
 def _best(fn, repeats: int) -> float:
@@ -108,4 +110,4 @@ def bench_direct(sizes=(10_000, 30_000), threads=(1, 2), numpy_targets: int = 20
     return "\n".join(lines)
 
 
-BENCHES = {"direct": bench_direct}
+BENCHES = {"direct": bench_direct, "tree": bench_tree}

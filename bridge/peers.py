@@ -36,16 +36,24 @@ import time
 
 import numpy as np
 
-__all__ = ["available", "pytreegrav_field", "rebound_tree_field", "pysph_density_force_step",
-           "SPLINE_H_PER_EPS", "PYSPH_UNAVAILABLE_REASON"]
+__all__ = ["PYSPH_UNAVAILABLE_REASON", "SPLINE_H_PER_EPS", "available", "pysph_density_force_step",
+           "pytreegrav_field", "rebound_tree_field"]
 
 PEERS = ("pytreegrav", "rebound", "pysph")
 
 SPLINE_H_PER_EPS = 2.8
 """Support radius of the GADGET-2 spline per Plummer-equivalent eps (phi(0) = -m/eps for both)."""
 
+
+def _installed(name: str) -> bool:
+    try:
+        return importlib.util.find_spec(name) is not None
+    except (ImportError, ValueError):  # a parent that fails to import; sys.modules[name] = None
+        return False
+
+
 PYSPH_UNAVAILABLE_REASON: str | None = (
-    None if importlib.util.find_spec("pysph") is not None else
+    None if _installed("pysph") else
     "pysph is not installed (PyPI: `pip install --pre pysph`; 1.0b2 builds against numpy 2 and Cython 3, "
     "and needs a C++ compiler at run time for its generated kernels)")
 
@@ -54,18 +62,18 @@ def available() -> dict[str, str | None]:
     """Peer name -> installed version, or None where it is not installed."""
     out: dict[str, str | None] = {}
     for name in PEERS:
-        if importlib.util.find_spec(name) is None:
+        if not _installed(name):
             out[name] = None
             continue
         try:
             out[name] = importlib.metadata.version(name)
-        except importlib.metadata.PackageNotFoundError:
-            out[name] = getattr(__import__(name), "__version__", "unknown")
+        except importlib.metadata.PackageNotFoundError:  # importable but without metadata
+            out[name] = "unknown"
     return out
 
 
 def _need(name: str):
-    if importlib.util.find_spec(name) is None:
+    if not _installed(name):
         raise ModuleNotFoundError(f"benchmark peer {name!r} is not installed", name=name)
     return importlib.import_module(name)
 
@@ -87,7 +95,7 @@ def _pytreegrav_eval(ptg, pos, mass, h, theta, parallel, quadrupole, potential):
         f = ptg.Field(pos, mass, h, G=1.0, theta=theta, quadrupole=quadrupole, parallel=parallel)
         out = f.evaluate(accel=True, potential=potential)
         return out["accel"], out.get("potential")
-    kw = dict(theta=theta, parallel=parallel, quadrupole=quadrupole, method="tree")
+    kw = {"theta": theta, "parallel": parallel, "quadrupole": quadrupole, "method": "tree"}
     acc, tree = ptg.Accel(pos, mass, h, return_tree=True, **kw)
     return acc, (ptg.Potential(pos, mass, h, tree=tree, **kw) if potential else None)
 

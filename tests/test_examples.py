@@ -53,6 +53,13 @@ def test_command_line_refuses_bad_arguments(capsys):
     assert "--n must be > 0" in capsys.readouterr().err
 
 
+def test_bench_tree_prints_its_table():
+    from bridge.bench import BENCHES
+
+    table = BENCHES["tree"](sizes=(3000,), thetas=(0.7,))
+    assert "full evaluation" in table and "0.1% active, refresh" in table and "pytreegrav" in table
+
+
 def test_bench_direct_prints_its_table():
     from bridge.bench import bench_direct
 

@@ -36,9 +36,13 @@ from .._native import _core
 from ..errors import ParameterError, ParticleError
 from ..interface import Field
 
-__all__ = ["TreeField", "TreeCounters", "SOFTENINGS"]
+__all__ = ["TreeField", "TreeCounters", "SOFTENINGS", "KERNELS"]
 
 SOFTENINGS = ("plummer", "spline")
+# Interaction kernels (Plummer softening; spline always runs the scalar double kernel):
+# "mixed": AVX-512, node terms in float32 (rounding ~1e-6 of the field), pairs in float64;
+# "double": AVX-512, everything in float64; "scalar": portable float64 loops.
+KERNELS = ("mixed", "double", "scalar")
 
 
 @dataclass
@@ -71,7 +75,7 @@ class TreeField:
 
     def __init__(self, positions, masses, eps, *, theta: float = 0.7, softening: str = "plummer",
                  quadrupole: bool = True, leaf_size: int = 8, group_size: int = 32,
-                 rebuild_growth: float = 1.3, G: float = 1.0, threads: int = 0):
+                 rebuild_growth: float = 1.3, G: float = 1.0, threads: int = 0, kernel: str = "mixed"):
         if not (np.isfinite(theta) and theta > 0):
             raise ParameterError(f"theta must be finite and > 0, got {theta}")
         if softening not in SOFTENINGS:
@@ -79,6 +83,8 @@ class TreeField:
         for name, v in (("leaf_size", leaf_size), ("group_size", group_size)):
             if int(v) != v or v < 1:
                 raise ParameterError(f"{name} must be an integer >= 1, got {v}")
+        if kernel not in KERNELS:
+            raise ParameterError(f"kernel must be one of {list(KERNELS)}, got {kernel!r}")
         if not rebuild_growth >= 1:
             raise ParameterError(f"rebuild_growth must be >= 1, got {rebuild_growth}")
         self.theta = float(theta)
@@ -89,6 +95,7 @@ class TreeField:
         self.rebuild_growth = float(rebuild_growth)
         self.G = float(G)
         self.threads = int(threads)
+        self.kernel = kernel
         self.counters = TreeCounters()
         self.build(positions, masses, eps)
 
@@ -189,7 +196,8 @@ class TreeField:
         pp, pn = _core.tree_walk(self.begin, self.end, self.next, self.rec, self.quad, self.pos, self.mass,
                                  self.eps, tpos, teps,
                                  tself, offset, group_node, acc, pot, self.G, SOFTENINGS.index(self.softening),
-                                 self.quadrupole, self.threads, True)
+                                 self.quadrupole, self.threads, self.kernel != "scalar",
+                                 self.kernel == "mixed")
         c = self.counters
         c.walks += 1
         c.targets += len(tpos)

@@ -35,7 +35,7 @@ from ..registry import register
 from ..timeline import SNAP, Timeline
 from ..units import LENGTH, TIME
 from .base import ParticleGravityCode
-from .octree import SOFTENINGS, TreeField
+from .octree import KERNELS, SOFTENINGS, TreeField
 
 __all__ = ["TreeGravity"]
 
@@ -79,6 +79,8 @@ class TreeGravity(ParticleGravityCode):
         Parameter("step_factor", 0.1, "C in dt = C sqrt(eps / |a|)", check=positive),
         Parameter("dt_max", None, "longest block step (an era); evolve needs it", dim=TIME, check=positive),
         Parameter("max_level", 30, "deepest block level: steps down to dt_max / 2**max_level", check=_max_level),
+        Parameter("kernel", "mixed", "interaction kernel: mixed (float32 node terms, ~1e-6 rounding), double, "
+                  "or scalar (portable)", choices=KERNELS),
         Parameter("threads", 0, "OpenMP threads (0: OpenMP's default)", check=non_negative_int),
     ]
 
@@ -106,7 +108,7 @@ class TreeGravity(ParticleGravityCode):
     def _settings(self):
         p = self.parameters
         return (p.theta, p.softening, p.quadrupole, p.leaf_size, p.group_size, p.rebuild_growth, p.threads,
-                p.epsilon)
+                p.epsilon, p.kernel)
 
     def tree(self, positions=None) -> TreeField:
         """The tree at ``positions`` (default: the particles'), built, refreshed or reused as needed."""
@@ -119,7 +121,7 @@ class TreeGravity(ParticleGravityCode):
             p = self.parameters
             self._tree = TreeField(x, self.masses, self._eps(), theta=p.theta, softening=p.softening,
                                    quadrupole=p.quadrupole, leaf_size=p.leaf_size, group_size=p.group_size,
-                                   rebuild_growth=p.rebuild_growth, threads=p.threads)
+                                   rebuild_growth=p.rebuild_growth, threads=p.threads, kernel=p.kernel)
             self._tree_key = key
         elif positions is not None or self._positions_dirty:
             self._tree.refresh(x)

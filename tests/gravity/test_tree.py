@@ -66,7 +66,8 @@ def test_compiled_kernels_match_the_numpy_twin(softening, quadrupole, rng):
     ref = twin.octree_build(x, 4)
     for k in ("order", "begin", "end", "next", "depth"):
         assert np.array_equal(t[k], ref[k]), k
-    tf = TreeField(x, m, eps, theta=0.6, softening=softening, quadrupole=quadrupole, leaf_size=4, group_size=16)
+    tf = TreeField(x, m, eps, theta=0.6, softening=softening, quadrupole=quadrupole, leaf_size=4, group_size=16,
+                   kernel="scalar")
     rec, quad = twin.moments(tf.begin, tf.end, tf.pos, tf.mass, tf.eps, 0.6)
     assert rel_err(tf.rec[:, :4], rec[:, :4]) < tol("tree.twin_rel")
     assert np.allclose(tf.rec, rec, rtol=1e-12, atol=1e-15) and np.allclose(tf.quad, quad, rtol=1e-11, atol=1e-18)
@@ -82,6 +83,15 @@ def test_compiled_kernels_match_the_numpy_twin(softening, quadrupole, rng):
     assert rel_err(f.potential[tf.order], pot) < tol("tree.twin_rel")
     assert (tf.counters.pp, tf.counters.pn) == (npp, npn)
     assert npn > 0 and npp > 0  # both kinds of interaction are exercised
+
+
+def test_simd_kernels_agree_with_the_scalar_kernel():
+    x, m = sphere(20_000, seed=8)
+    f = {k: TreeField(x, m, 1e-3, theta=0.6, kernel=k).field() for k in ("scalar", "double", "mixed")}
+    assert rel_err(f["double"].acceleration, f["scalar"].acceleration) < tol("tree.twin_rel")
+    assert rel_err(f["double"].potential, f["scalar"].potential) < tol("tree.twin_rel")
+    assert rel_err(f["mixed"].acceleration, f["scalar"].acceleration) < tol("tree.mixed_rel")
+    assert rel_err(f["mixed"].potential, f["scalar"].potential) < tol("tree.mixed_rel")
 
 
 def test_per_particle_softening_uses_the_larger_of_each_pair(rng):

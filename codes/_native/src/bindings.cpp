@@ -169,7 +169,7 @@ static nb::tuple tree_walk(Idx begin, Idx end, Idx next,
                                        nb::device::cpu> rec,
                            Vec6 quad, Vec3 pos, Vec mass, Vec eps, Vec3 tpos, Vec teps,
                            std::optional<Idx> tself, Idx offset, std::optional<Idx> group_node, Out3 acc, Out pot, double G, int softening,
-                           bool quadrupole, int threads, bool simd) {
+                           bool quadrupole, int threads, bool simd, bool single_far) {
   const std::size_t n = begin.shape(0), N = pos.shape(0), M = tpos.shape(0);
   for (auto [w, r] : {std::pair{"end", end.shape(0)}, {"next", next.shape(0)}, {"rec", rec.shape(0)},
                       {"quad", quad.shape(0)}})
@@ -202,6 +202,7 @@ static nb::tuple tree_walk(Idx begin, Idx end, Idx next,
   p.quadrupole = quadrupole;
   p.threads = threads;
   p.simd = simd;
+  p.single_far = single_far;
   tree_gravity::Counts c;
   {
     nb::gil_scoped_release release;
@@ -266,7 +267,7 @@ NB_MODULE(_core, m) {
         nb::arg("teps").noconvert(), nb::arg("tself").none().noconvert(), nb::arg("offset").noconvert(),
         nb::arg("group_node").none().noconvert(),
         nb::arg("acc").noconvert(), nb::arg("pot").noconvert(), nb::arg("G"), nb::arg("softening"),
-        nb::arg("quadrupole"), nb::arg("threads"), nb::arg("simd"),
+        nb::arg("quadrupole"), nb::arg("threads"), nb::arg("simd"), nb::arg("single_far"),
         "Group tree walk: accelerations and potentials of grouped targets; returns (n_pp, n_pn).");
   m.def("max_threads", &max_threads, "OpenMP's default thread count (1 without OpenMP).");
 }

@@ -25,6 +25,17 @@ constexpr int W = 8;  // list padding: one AVX-512 register of doubles
 constexpr std::int64_t min_parallel_nodes = 4096;
 constexpr std::int64_t min_parallel_targets = 64;
 
+// Mixed precision: node terms run in float32 in units scaled to the group
+// (length L = the group box's half-diagonal, mass = the root's mass), for
+// nodes whose distance from the group box lies within [L / 16, 1e4 L]. The
+// node's d = x - c is formed from positions relative to the group centre, so
+// its rounding is ~6e-8 * 16 = 1e-6 relative, and every power g_k of the
+// scaled distance and its products with m and S stay inside float32's
+// normal range. Closer or farther nodes (single particles next to the
+// group, extreme dynamic range) and groups of one point (L = 0) stay in
+// double.
+constexpr double single_near = 1.0 / 16.0, single_far = 1e4;
+
 int thread_count(int threads) {
 #if defined(CODES_HAVE_OPENMP)
   return threads > 0 ? threads : omp_get_max_threads();
@@ -59,34 +70,56 @@ inline void spline_fw(double r2, double h, double& f, double& w) {
 }
 
 // Interaction lists of one target group, structure of arrays, padded to a
-// multiple of W with massless entries (eps = 1 keeps them finite).
+// multiple of W with massless entries (eps = 1 keeps them finite). In mixed
+// precision, nodes far from the group (see max_single_ratio) go to the
+// float32 arrays f[] with positions relative to the group centre, the rest
+// to the double arrays.
 struct Lists {
   std::vector<double> nx, ny, nz, nm, sxx, syy, szz, sxy, sxz, syz, ntr, ne2;
   std::vector<double> px, py, pz, pm, peps;
   std::vector<std::int64_t> pidx;
-  std::size_t nn = 0, np = 0;
+  std::vector<float> f[12];  // x, y, z, m, sxx, syy, szz, sxy, sxz, syz, tr, e2
+  bool mixed = false;
+  double centre[3] = {0, 0, 0};
+  double scale_l = 1, scale_m = 1;  // float32 units of length and mass
+  double near2 = 0, far2 = 0;       // squared distances taking float32 terms
+  std::size_t nn = 0, nf = 0, np = 0;
 
-  void clear() {
+  void clear(bool mixed_, const double* lo, const double* hi, double root_mass) {
     for (auto* v : {&nx, &ny, &nz, &nm, &sxx, &syy, &szz, &sxy, &sxz, &syz, &ntr, &ne2}) v->clear();
     for (auto* v : {&px, &py, &pz, &pm, &peps}) v->clear();
+    for (auto& v : f) v.clear();
     pidx.clear();
+    double half_diag2 = 0;
+    for (int a = 0; a < 3; ++a) {
+      centre[a] = 0.5 * (lo[a] + hi[a]);
+      half_diag2 += (0.5 * (hi[a] - lo[a])) * (0.5 * (hi[a] - lo[a]));
+    }
+    mixed = mixed_ && half_diag2 > 0 && root_mass > 0;
+    scale_l = mixed ? std::sqrt(half_diag2) : 1.0;
+    scale_m = mixed ? root_mass : 1.0;
+    near2 = half_diag2 * single_near * single_near;
+    far2 = half_diag2 * single_far * single_far;
   }
-  void add_node(const Nodes& nd, std::int64_t i, bool quad) {
+  void add_node(const Nodes& nd, std::int64_t i, bool quad, double d2) {
     const double* r = nd.rec + rec_width * i;
-    nx.push_back(r[CX]);
-    ny.push_back(r[CY]);
-    nz.push_back(r[CZ]);
-    nm.push_back(r[MASS]);
     const double* q = nd.quad + 6 * i;
     const double z = 0.0;
-    sxx.push_back(quad ? q[0] : z);
-    syy.push_back(quad ? q[1] : z);
-    szz.push_back(quad ? q[2] : z);
-    sxy.push_back(quad ? q[3] : z);
-    sxz.push_back(quad ? q[4] : z);
-    syz.push_back(quad ? q[5] : z);
-    ntr.push_back(quad ? q[0] + q[1] + q[2] : z);
-    ne2.push_back(r[EPS2]);
+    const double v[12] = {r[CX], r[CY], r[CZ], r[MASS],
+                          quad ? q[0] : z, quad ? q[1] : z, quad ? q[2] : z,
+                          quad ? q[3] : z, quad ? q[4] : z, quad ? q[5] : z,
+                          quad ? q[0] + q[1] + q[2] : z, r[EPS2]};
+    if (mixed && d2 >= near2 && d2 <= far2) {
+      // scaled: x' = (x - centre) / L, m' = m / M, S' = S / (M L^2), e2' = e2 / L^2
+      const double il = 1.0 / scale_l, im = 1.0 / scale_m;
+      const double sc[12] = {il, il, il, im, im * il * il, im * il * il, im * il * il, im * il * il,
+                             im * il * il, im * il * il, im * il * il, il * il};
+      for (int k = 0; k < 12; ++k)
+        f[k].push_back(static_cast<float>((k < 3 ? v[k] - centre[k] : v[k]) * sc[k]));
+      return;
+    }
+    std::vector<double>* dst[12] = {&nx, &ny, &nz, &nm, &sxx, &syy, &szz, &sxy, &sxz, &syz, &ntr, &ne2};
+    for (int k = 0; k < 12; ++k) dst[k]->push_back(v[k]);
   }
   void add_particles(const Sources& s, std::int64_t b, std::int64_t e) {
     for (std::int64_t j = b; j < e; ++j) {
@@ -100,11 +133,14 @@ struct Lists {
   }
   void pad() {
     nn = nm.size();
+    nf = f[3].size();
     np = pm.size();
     while (nm.size() % W) {
       for (auto* v : {&nx, &ny, &nz, &nm, &sxx, &syy, &szz, &sxy, &sxz, &syz, &ntr}) v->push_back(0.0);
       ne2.push_back(1.0);
     }
+    while (f[3].size() % 16)
+      for (int k = 0; k < 12; ++k) f[k].push_back(k == 11 ? 1.0f : 0.0f);
     while (pm.size() % W) {
       for (auto* v : {&px, &py, &pz, &pm}) v->push_back(0.0);
       peps.push_back(1.0);
@@ -179,51 +215,137 @@ __attribute__((target("avx512f"))) inline __m512d rsqrt_nr(__m512d r2) {
   return y;
 }
 
-__attribute__((target("avx512f"))) void nodes_avx512(const Lists& L, const double* xi, double ei,
-                                                     double* out) {
-  const __m512d X = _mm512_set1_pd(xi[0]), Y = _mm512_set1_pd(xi[1]), Z = _mm512_set1_pd(xi[2]);
-  const __m512d E2 = _mm512_set1_pd(ei * ei);
+// NT targets at once share each node's loads (the list is read once per NT).
+template <int NT>
+__attribute__((target("avx512f"))) void nodes_avx512(const Lists& L, const double* const* xi,
+                                                     const double* ei, double* const* out) {
+  __m512d X[NT], Y[NT], Z[NT], E2[NT], AX[NT], AY[NT], AZ[NT], PH[NT];
+  for (int t = 0; t < NT; ++t) {
+    X[t] = _mm512_set1_pd(xi[t][0]);
+    Y[t] = _mm512_set1_pd(xi[t][1]);
+    Z[t] = _mm512_set1_pd(xi[t][2]);
+    E2[t] = _mm512_set1_pd(ei[t] * ei[t]);
+    AX[t] = AY[t] = AZ[t] = PH[t] = _mm512_setzero_pd();
+  }
   const __m512d c15 = _mm512_set1_pd(1.5), c3 = _mm512_set1_pd(3.0), c75 = _mm512_set1_pd(7.5),
                 c05 = _mm512_set1_pd(0.5);
-  __m512d ax = _mm512_setzero_pd(), ay = ax, az = ax, ph = ax;
   const std::size_t n = L.nm.size();
   for (std::size_t j = 0; j < n; j += W) {
-    const __m512d dx = _mm512_sub_pd(X, _mm512_loadu_pd(&L.nx[j]));
-    const __m512d dy = _mm512_sub_pd(Y, _mm512_loadu_pd(&L.ny[j]));
-    const __m512d dz = _mm512_sub_pd(Z, _mm512_loadu_pd(&L.nz[j]));
-    __m512d r2 = _mm512_max_pd(E2, _mm512_loadu_pd(&L.ne2[j]));
-    r2 = _mm512_fmadd_pd(dx, dx, r2);
-    r2 = _mm512_fmadd_pd(dy, dy, r2);
-    r2 = _mm512_fmadd_pd(dz, dz, r2);
-    const __m512d g1 = rsqrt_nr(r2);
-    const __m512d g2 = _mm512_mul_pd(g1, g1);
-    const __m512d g3 = _mm512_mul_pd(g1, g2);
-    const __m512d g5 = _mm512_mul_pd(g3, g2);
-    const __m512d g7 = _mm512_mul_pd(g5, g2);
+    const __m512d nx = _mm512_loadu_pd(&L.nx[j]), ny = _mm512_loadu_pd(&L.ny[j]),
+                  nz = _mm512_loadu_pd(&L.nz[j]), ne2 = _mm512_loadu_pd(&L.ne2[j]);
     const __m512d sxx = _mm512_loadu_pd(&L.sxx[j]), syy = _mm512_loadu_pd(&L.syy[j]),
                   szz = _mm512_loadu_pd(&L.szz[j]), sxy = _mm512_loadu_pd(&L.sxy[j]),
                   sxz = _mm512_loadu_pd(&L.sxz[j]), syz = _mm512_loadu_pd(&L.syz[j]);
-    const __m512d sdx = _mm512_fmadd_pd(sxx, dx, _mm512_fmadd_pd(sxy, dy, _mm512_mul_pd(sxz, dz)));
-    const __m512d sdy = _mm512_fmadd_pd(sxy, dx, _mm512_fmadd_pd(syy, dy, _mm512_mul_pd(syz, dz)));
-    const __m512d sdz = _mm512_fmadd_pd(sxz, dx, _mm512_fmadd_pd(syz, dy, _mm512_mul_pd(szz, dz)));
-    const __m512d dsd = _mm512_fmadd_pd(dx, sdx, _mm512_fmadd_pd(dy, sdy, _mm512_mul_pd(dz, sdz)));
     const __m512d m = _mm512_loadu_pd(&L.nm[j]), tr = _mm512_loadu_pd(&L.ntr[j]);
-    // radial = -M g3 + 1.5 tr g5 - 7.5 dsd g7
-    __m512d radial = _mm512_fmsub_pd(c15, _mm512_mul_pd(tr, g5), _mm512_mul_pd(m, g3));
-    radial = _mm512_fnmadd_pd(c75, _mm512_mul_pd(dsd, g7), radial);
-    const __m512d t5 = _mm512_mul_pd(c3, g5);
-    ax = _mm512_fmadd_pd(radial, dx, _mm512_fmadd_pd(t5, sdx, ax));
-    ay = _mm512_fmadd_pd(radial, dy, _mm512_fmadd_pd(t5, sdy, ay));
-    az = _mm512_fmadd_pd(radial, dz, _mm512_fmadd_pd(t5, sdz, az));
-    // phi = -M g1 + 0.5 tr g3 - 1.5 dsd g5
-    __m512d p = _mm512_fmsub_pd(c05, _mm512_mul_pd(tr, g3), _mm512_mul_pd(m, g1));
-    p = _mm512_fnmadd_pd(c15, _mm512_mul_pd(dsd, g5), p);
-    ph = _mm512_add_pd(ph, p);
+    for (int t = 0; t < NT; ++t) {
+      const __m512d dx = _mm512_sub_pd(X[t], nx);
+      const __m512d dy = _mm512_sub_pd(Y[t], ny);
+      const __m512d dz = _mm512_sub_pd(Z[t], nz);
+      __m512d r2 = _mm512_max_pd(E2[t], ne2);
+      r2 = _mm512_fmadd_pd(dx, dx, r2);
+      r2 = _mm512_fmadd_pd(dy, dy, r2);
+      r2 = _mm512_fmadd_pd(dz, dz, r2);
+      const __m512d g1 = rsqrt_nr(r2);
+      const __m512d g2 = _mm512_mul_pd(g1, g1);
+      const __m512d g3 = _mm512_mul_pd(g1, g2);
+      const __m512d g5 = _mm512_mul_pd(g3, g2);
+      const __m512d g7 = _mm512_mul_pd(g5, g2);
+      const __m512d sdx = _mm512_fmadd_pd(sxx, dx, _mm512_fmadd_pd(sxy, dy, _mm512_mul_pd(sxz, dz)));
+      const __m512d sdy = _mm512_fmadd_pd(sxy, dx, _mm512_fmadd_pd(syy, dy, _mm512_mul_pd(syz, dz)));
+      const __m512d sdz = _mm512_fmadd_pd(sxz, dx, _mm512_fmadd_pd(syz, dy, _mm512_mul_pd(szz, dz)));
+      const __m512d dsd = _mm512_fmadd_pd(dx, sdx, _mm512_fmadd_pd(dy, sdy, _mm512_mul_pd(dz, sdz)));
+      // radial = -M g3 + 1.5 tr g5 - 7.5 dsd g7
+      __m512d radial = _mm512_fmsub_pd(c15, _mm512_mul_pd(tr, g5), _mm512_mul_pd(m, g3));
+      radial = _mm512_fnmadd_pd(c75, _mm512_mul_pd(dsd, g7), radial);
+      const __m512d t5 = _mm512_mul_pd(c3, g5);
+      AX[t] = _mm512_fmadd_pd(radial, dx, _mm512_fmadd_pd(t5, sdx, AX[t]));
+      AY[t] = _mm512_fmadd_pd(radial, dy, _mm512_fmadd_pd(t5, sdy, AY[t]));
+      AZ[t] = _mm512_fmadd_pd(radial, dz, _mm512_fmadd_pd(t5, sdz, AZ[t]));
+      // phi = -M g1 + 0.5 tr g3 - 1.5 dsd g5
+      __m512d p = _mm512_fmsub_pd(c05, _mm512_mul_pd(tr, g3), _mm512_mul_pd(m, g1));
+      p = _mm512_fnmadd_pd(c15, _mm512_mul_pd(dsd, g5), p);
+      PH[t] = _mm512_add_pd(PH[t], p);
+    }
   }
-  out[0] += _mm512_reduce_add_pd(ax);
-  out[1] += _mm512_reduce_add_pd(ay);
-  out[2] += _mm512_reduce_add_pd(az);
-  out[3] += _mm512_reduce_add_pd(ph);
+  for (int t = 0; t < NT; ++t) {
+    out[t][0] += _mm512_reduce_add_pd(AX[t]);
+    out[t][1] += _mm512_reduce_add_pd(AY[t]);
+    out[t][2] += _mm512_reduce_add_pd(AZ[t]);
+    out[t][3] += _mm512_reduce_add_pd(PH[t]);
+  }
+}
+
+// Mixed precision (the default): node (far-field) terms in float32, 16 lanes,
+// 1/sqrt from a 14-bit estimate and one Newton step (~23 bits). Positions are
+// relative to the group centre and differenced in double before the cast, so
+// the rounding is ~1e-7 of each term and ~1e-6 of the sum over ~1e3 nodes,
+// three orders below the tree's truncation error at theta >= 0.3 (the
+// tests bound the difference to the double kernel). Particle-particle terms
+// stay in double. The walk runs it with denormals flushed to zero (MXCSR FTZ
+// and DAZ): products such as tr(S) g7 of tiny, far nodes fall below
+// float32's 1.2e-38, where the hardware's microcode assists made the kernel
+// ~7x slower; those terms are ~1e-30 of the field.
+template <int NT>
+__attribute__((target("avx512f"))) void nodes_avx512_single(const Lists& L, const double* const* xi,
+                                                            const double* ei, double* const* out) {
+  if (L.nf == 0) return;
+  const double il = 1.0 / L.scale_l;
+  __m512 X[NT], Y[NT], Z[NT], E2[NT], AX[NT], AY[NT], AZ[NT], PH[NT];
+  for (int t = 0; t < NT; ++t) {
+    X[t] = _mm512_set1_ps(static_cast<float>((xi[t][0] - L.centre[0]) * il));
+    Y[t] = _mm512_set1_ps(static_cast<float>((xi[t][1] - L.centre[1]) * il));
+    Z[t] = _mm512_set1_ps(static_cast<float>((xi[t][2] - L.centre[2]) * il));
+    E2[t] = _mm512_set1_ps(static_cast<float>(ei[t] * ei[t] * il * il));
+    AX[t] = AY[t] = AZ[t] = PH[t] = _mm512_setzero_ps();
+  }
+  const __m512 c15 = _mm512_set1_ps(1.5f), c3 = _mm512_set1_ps(3.0f), c75 = _mm512_set1_ps(7.5f),
+               c05 = _mm512_set1_ps(0.5f), half = _mm512_set1_ps(0.5f), three = _mm512_set1_ps(3.0f);
+  const std::size_t n = L.f[0].size();
+  const float* f[12];
+  for (int k = 0; k < 12; ++k) f[k] = L.f[k].data();
+  for (std::size_t j = 0; j < n; j += 16) {
+    const __m512 nx = _mm512_loadu_ps(f[0] + j), ny = _mm512_loadu_ps(f[1] + j), nz = _mm512_loadu_ps(f[2] + j);
+    const __m512 m = _mm512_loadu_ps(f[3] + j);
+    const __m512 sxx = _mm512_loadu_ps(f[4] + j), syy = _mm512_loadu_ps(f[5] + j), szz = _mm512_loadu_ps(f[6] + j),
+                 sxy = _mm512_loadu_ps(f[7] + j), sxz = _mm512_loadu_ps(f[8] + j), syz = _mm512_loadu_ps(f[9] + j);
+    const __m512 tr = _mm512_loadu_ps(f[10] + j), ne2 = _mm512_loadu_ps(f[11] + j);
+    for (int t = 0; t < NT; ++t) {
+      const __m512 dx = _mm512_sub_ps(X[t], nx);
+      const __m512 dy = _mm512_sub_ps(Y[t], ny);
+      const __m512 dz = _mm512_sub_ps(Z[t], nz);
+      __m512 r2 = _mm512_max_ps(E2[t], ne2);
+      r2 = _mm512_fmadd_ps(dx, dx, r2);
+      r2 = _mm512_fmadd_ps(dy, dy, r2);
+      r2 = _mm512_fmadd_ps(dz, dz, r2);
+      __m512 g1 = _mm512_rsqrt14_ps(r2);
+      g1 = _mm512_mul_ps(_mm512_mul_ps(half, g1), _mm512_fnmadd_ps(_mm512_mul_ps(r2, g1), g1, three));
+      const __m512 g2 = _mm512_mul_ps(g1, g1);
+      const __m512 g3 = _mm512_mul_ps(g1, g2);
+      const __m512 g5 = _mm512_mul_ps(g3, g2);
+      const __m512 g7 = _mm512_mul_ps(g5, g2);
+      const __m512 sdx = _mm512_fmadd_ps(sxx, dx, _mm512_fmadd_ps(sxy, dy, _mm512_mul_ps(sxz, dz)));
+      const __m512 sdy = _mm512_fmadd_ps(sxy, dx, _mm512_fmadd_ps(syy, dy, _mm512_mul_ps(syz, dz)));
+      const __m512 sdz = _mm512_fmadd_ps(sxz, dx, _mm512_fmadd_ps(syz, dy, _mm512_mul_ps(szz, dz)));
+      const __m512 dsd = _mm512_fmadd_ps(dx, sdx, _mm512_fmadd_ps(dy, sdy, _mm512_mul_ps(dz, sdz)));
+      __m512 radial = _mm512_fmsub_ps(c15, _mm512_mul_ps(tr, g5), _mm512_mul_ps(m, g3));
+      radial = _mm512_fnmadd_ps(c75, _mm512_mul_ps(dsd, g7), radial);
+      const __m512 t5 = _mm512_mul_ps(c3, g5);
+      AX[t] = _mm512_fmadd_ps(radial, dx, _mm512_fmadd_ps(t5, sdx, AX[t]));
+      AY[t] = _mm512_fmadd_ps(radial, dy, _mm512_fmadd_ps(t5, sdy, AY[t]));
+      AZ[t] = _mm512_fmadd_ps(radial, dz, _mm512_fmadd_ps(t5, sdz, AZ[t]));
+      __m512 p = _mm512_fmsub_ps(c05, _mm512_mul_ps(tr, g3), _mm512_mul_ps(m, g1));
+      p = _mm512_fnmadd_ps(c15, _mm512_mul_ps(dsd, g5), p);
+      PH[t] = _mm512_add_ps(PH[t], p);
+    }
+  }
+  // back to code units: a = M / L^2 a', phi = M / L phi'
+  const double sa = L.scale_m * il * il, sp = L.scale_m * il;
+  for (int t = 0; t < NT; ++t) {
+    out[t][0] += sa * static_cast<double>(_mm512_reduce_add_ps(AX[t]));
+    out[t][1] += sa * static_cast<double>(_mm512_reduce_add_ps(AY[t]));
+    out[t][2] += sa * static_cast<double>(_mm512_reduce_add_ps(AZ[t]));
+    out[t][3] += sp * static_cast<double>(_mm512_reduce_add_ps(PH[t]));
+  }
 }
 
 __attribute__((target("avx512f"))) void particles_avx512(const Lists& L, const double* xi,
@@ -441,6 +563,12 @@ Counts walk(const Params& p, const Nodes& nd, const Sources& s, const Targets& t
   std::int64_t npp = 0, npn = 0;
 #pragma omp parallel num_threads(nt) reduction(+ : npp, npn) if (t.m >= min_parallel_targets)
   {
+#if defined(TREE_HAVE_AVX512)
+    // flush float32 denormals in the mixed-precision kernel (see there);
+    // restored before the thread returns to Python.
+    const unsigned csr = _mm_getcsr();
+    if (simd && p.single_far) _mm_setcsr(csr | 0x8040);
+#endif
     Lists L;
 #pragma omp for schedule(dynamic, 1)
     for (std::int64_t g = 0; g < t.n_groups; ++g) {
@@ -464,17 +592,18 @@ Counts walk(const Params& p, const Nodes& nd, const Sources& s, const Targets& t
           }
         }
       }
-      L.clear();
+      L.clear(simd && p.single_far, glo, ghi, nd.rec[MASS]);
       std::int64_t i = 0;
       while (i < nd.n) {
         const double* r = nd.rec + rec_width * i;
-        bool use = point_box2(r + CX, glo, ghi) > r[OPEN2];
+        const double d2 = point_box2(r + CX, glo, ghi);
+        bool use = d2 > r[OPEN2];
         if (use) {
           const double bb = box_box2(r + LO, r + HI, glo, ghi);
           use = plummer ? bb > 0 : bb > sq(2.8 * std::max(geps, r[EPS]));
         }
         if (use) {
-          L.add_node(nd, i, p.quadrupole);
+          L.add_node(nd, i, p.quadrupole, d2);
           i = nd.next[i];
         } else if (nd.next[i] == i + 1) {
           L.add_particles(s, nd.begin[i], nd.end[i]);
@@ -484,26 +613,44 @@ Counts walk(const Params& p, const Nodes& nd, const Sources& s, const Targets& t
         }
       }
       L.pad();
-      for (std::int64_t k = g0; k < g1; ++k) {
-        double out[4] = {0, 0, 0, 0};
-        const double* xi = t.pos + 3 * k;
-        const std::int64_t self = t.self ? t.self[k] : -1;
+      for (std::int64_t k = g0; k < g1; k += 2) {
+        const int nk = k + 1 < g1 ? 2 : 1;  // targets in this pass
+        double out[2][4] = {{0, 0, 0, 0}, {0, 0, 0, 0}};
+        const double* xi[2] = {t.pos + 3 * k, t.pos + 3 * (k + nk - 1)};
+        const double ei[2] = {t.eps[k], t.eps[k + nk - 1]};
+        double* o[2] = {out[0], out[1]};
 #if defined(TREE_HAVE_AVX512)
         if (simd) {
-          nodes_avx512(L, xi, t.eps[k], out);
-          particles_avx512(L, xi, t.eps[k], self, out);
-        } else
-#endif
-        {
-          nodes_scalar(L, xi, t.eps[k], plummer, out);
-          particles_scalar(L, xi, t.eps[k], self, plummer, out);
+          if (nk == 2) {
+            nodes_avx512<2>(L, xi, ei, o);
+            nodes_avx512_single<2>(L, xi, ei, o);
+          } else {
+            nodes_avx512<1>(L, xi, ei, o);
+            nodes_avx512_single<1>(L, xi, ei, o);
+          }
         }
-        for (int a = 0; a < 3; ++a) acc[3 * k + a] = p.G * out[a];
-        pot[k] = p.G * out[3];
-        npn += static_cast<std::int64_t>(L.nn);
-        npp += static_cast<std::int64_t>(L.np) - (self >= 0 ? 1 : 0);
+#endif
+        for (int q = 0; q < nk; ++q) {
+          const std::int64_t self = t.self ? t.self[k + q] : -1;
+#if defined(TREE_HAVE_AVX512)
+          if (simd) {
+            particles_avx512(L, xi[q], ei[q], self, out[q]);
+          } else
+#endif
+          {
+            nodes_scalar(L, xi[q], ei[q], plummer, out[q]);
+            particles_scalar(L, xi[q], ei[q], self, plummer, out[q]);
+          }
+          for (int a = 0; a < 3; ++a) acc[3 * (k + q) + a] = p.G * out[q][a];
+          pot[k + q] = p.G * out[q][3];
+          npn += static_cast<std::int64_t>(L.nn + L.nf);
+          npp += static_cast<std::int64_t>(L.np) - (self >= 0 ? 1 : 0);
+        }
       }
     }
+#if defined(TREE_HAVE_AVX512)
+    _mm_setcsr(csr);
+#endif
   }
   return Counts{npp, npn};
 }

@@ -77,6 +77,9 @@ struct Params {
   bool quadrupole = true;
   int threads = 0;
   bool simd = true;  // the AVX-512 Plummer kernels when the CPU has them
+  // With simd: node (far-field) terms in float32 (tree_gravity.cpp,
+  // nodes_avx512_single); particle-particle terms always in double.
+  bool single_far = false;
 };
 
 struct Counts {
