@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import os
 import time
+from functools import partial
 
 import numpy as np
 
@@ -41,6 +42,15 @@ def _timed(fn):
     t0 = time.perf_counter()
     out = fn()
     return out, time.perf_counter() - t0
+
+
+def _fresh(make, sub):
+    return make().field(sub)
+
+
+def _refreshed(tree, moved, sub):
+    tree.refresh(moved)
+    return tree.field(sub)
 
 
 def _peer_rows(x, m, idx, theta, threads, t_ours, max_rebound_n):
@@ -75,8 +85,8 @@ def bench_tree(sizes=(10_000, 100_000, 1_000_000), thetas=(0.5, 0.7), threads: i
     from .bench import cpu_name
 
     lines = [
-        f"machine: {cpu_name()}, {os.cpu_count()} logical CPUs; AVX-512 kernels: {_core.simd_available()}; "
-        f"threads: {threads}",
+        (f"machine: {cpu_name()}, {os.cpu_count()} logical CPUs; AVX-512 kernels: {_core.simd_available()}; "
+         f"threads: {threads}"),
         f"Plummer sphere (Henon units, seed 1), Plummer softening eps = {EPS}, quadrupole, group walk",
         "",
         f"{'N':>8} {'theta':>5} {'what':<26} {'seconds':>9} {'particles/s':>12} {'rms err':>9} {'p99 err':>9}  note",
@@ -89,8 +99,7 @@ def bench_tree(sizes=(10_000, 100_000, 1_000_000), thetas=(0.5, 0.7), threads: i
         exact = direct_field(x[idx], x, m, EPS, self_index=idx)
         moved = x + 1e-4 * rng.normal(size=x.shape)
         for theta in thetas:
-            def make():
-                return TreeField(x, m, EPS, theta=theta, threads=threads)
+            make = partial(TreeField, x, m, EPS, theta=theta, threads=threads)
             make()  # warm the allocator and the thread pool
             tf, t_build = _timed(make)
             f, t_full = _timed(tf.field)
@@ -102,9 +111,8 @@ def bench_tree(sizes=(10_000, 100_000, 1_000_000), thetas=(0.5, 0.7), threads: i
             for frac in (0.01, 0.001):
                 k = max(1, int(frac * n))
                 sub = np.sort(rng.choice(n, k, replace=False))
-                (_, t_fresh) = _timed(lambda: make().field(sub))
-                tf2 = make()
-                (_, t_reuse) = _timed(lambda: (tf2.refresh(moved), tf2.field(sub)))
+                _, t_fresh = _timed(partial(_fresh, make, sub))
+                _, t_reuse = _timed(partial(_refreshed, make(), moved, sub))
                 for label, t in ((f"{frac:.1%} active, fresh build", t_fresh),
                                  (f"{frac:.1%} active, refresh", t_reuse)):
                     lines.append(f"{n:>8} {theta:>5} {label:<26} {t:>9.4f} {k / t:>12.3e} {'':>9} {'':>9}  "

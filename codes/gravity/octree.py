@@ -36,13 +36,23 @@ from .._native import _core
 from ..errors import ParameterError, ParticleError
 from ..interface import Field
 
-__all__ = ["TreeField", "TreeCounters", "SOFTENINGS", "KERNELS"]
+__all__ = ["KERNELS", "SOFTENINGS", "TreeCounters", "TreeField"]
 
 SOFTENINGS = ("plummer", "spline")
 # Interaction kernels (Plummer softening; spline always runs the scalar double kernel):
 # "mixed": AVX-512, node terms in float32 (rounding ~1e-6 of the field), pairs in float64;
 # "double": AVX-512, everything in float64; "scalar": portable float64 loops.
 KERNELS = ("mixed", "double", "scalar")
+
+
+def _per_particle(values, n: int, name: str) -> np.ndarray:
+    """A scalar or one value per particle, as a contiguous float64 (n,) array."""
+    a = np.asarray(values, dtype=np.float64)
+    if a.ndim == 0:
+        return np.full(n, float(a))
+    if a.shape != (n,):
+        raise ParticleError(f"tree: {name} must be a scalar or have shape ({n},), got {a.shape}")
+    return np.ascontiguousarray(a)
 
 
 @dataclass
@@ -75,7 +85,8 @@ class TreeField:
 
     def __init__(self, positions, masses, eps, *, theta: float = 0.7, softening: str = "plummer",
                  quadrupole: bool = True, leaf_size: int = 8, group_size: int = 32,
-                 rebuild_growth: float = 1.3, G: float = 1.0, threads: int = 0, kernel: str = "mixed"):
+                 rebuild_growth: float = 1.3, G: float = 1.0, threads: int = 0, kernel: str = "mixed",
+                 counters: TreeCounters | None = None):
         if not (np.isfinite(theta) and theta > 0):
             raise ParameterError(f"theta must be finite and > 0, got {theta}")
         if softening not in SOFTENINGS:
@@ -96,8 +107,17 @@ class TreeField:
         self.G = float(G)
         self.threads = int(threads)
         self.kernel = kernel
-        self.counters = TreeCounters()
+        # a code that rebuilds its TreeField passes its counters on, so they accumulate
+        self.counters = TreeCounters() if counters is None else counters
         self.build(positions, masses, eps)
+
+    @property
+    def rank(self) -> np.ndarray:
+        """Sorted slot of each particle (the inverse of ``order``), made on first use."""
+        if self._rank is None:
+            self._rank = np.empty(self.n, dtype=np.int64)
+            self._rank[self.order] = np.arange(self.n, dtype=np.int64)
+        return self._rank
 
     # node records (views into the C++ layout, tree_gravity.hpp) -------------
     com = property(lambda self: self.rec[:, 0:3], doc="centre of mass of each node")
@@ -116,8 +136,8 @@ class TreeField:
         n = len(x)
         if n == 0:
             raise ParticleError("a tree needs at least one particle; add particles before asking for the field")
-        m = np.ascontiguousarray(np.broadcast_to(masses, (n,)), dtype=np.float64)
-        e = np.ascontiguousarray(np.broadcast_to(eps, (n,)), dtype=np.float64)
+        m = _per_particle(masses, n, "mass")
+        e = _per_particle(eps, n, "eps")
         for name, arr in (("position", x), ("mass", m), ("eps", e)):
             if not np.isfinite(arr).all():
                 i = int(np.flatnonzero(~np.isfinite(arr).reshape(n, -1).all(axis=1))[0])
@@ -126,6 +146,10 @@ class TreeField:
             raise ParticleError(f"tree: particle {int(np.argmin(m))} has mass {m.min()}; masses must be > 0")
         if e.min() < 0:
             raise ParticleError(f"tree: particle {int(np.argmin(e))} has eps {e.min()}; softening must be >= 0")
+        with np.errstate(over="ignore", invalid="ignore"):
+            span = np.ptp(x, axis=0)
+        if not np.isfinite(span).all():
+            raise ParticleError("tree: the positions span more than the float64 range; recentre or rescale them")
         return x, m, e
 
     def build(self, positions, masses, eps) -> None:
@@ -136,8 +160,7 @@ class TreeField:
         self.n = n = len(x)
         self.order = t["order"]
         self.begin, self.end, self.next = t["begin"], t["end"], t["next"]
-        self.rank = np.empty(n, dtype=np.int64)
-        self.rank[self.order] = np.arange(n, dtype=np.int64)
+        self._rank = None
         self.pos = np.empty_like(x)
         _core.octree_gather(self.order, x, self.pos, self.threads)
         self.mass = np.empty(n)
@@ -204,6 +227,10 @@ class TreeField:
         c.pp += pp
         c.pn += pn
         c.seconds_walk += _time.perf_counter() - t0
+        if not (np.isfinite(acc).all() and np.isfinite(pot).all()):
+            raise ParticleError(
+                "tree: non-finite field: coincident particles with zero softening; "
+                "set eps > 0 (parameters.epsilon or the particles' eps) or separate the particles")
         return acc, pot
 
     def field(self, targets=None) -> Field:
@@ -246,7 +273,9 @@ class TreeField:
             return Field(np.empty((0, 3)), np.empty(0))
         if not np.isfinite(p).all():
             raise ParticleError(f"point {int(np.flatnonzero(~np.isfinite(p).all(axis=1))[0])} is not finite")
-        e = np.ascontiguousarray(np.broadcast_to(np.asarray(eps, dtype=np.float64), (len(p),)))
+        e = _per_particle(eps, len(p), "eps of the points")
+        if not (np.isfinite(e).all() and e.min() >= 0):
+            raise ParticleError("tree: the points' eps must be finite and >= 0")
         t = _core.octree_build(p, self.group_size, self.threads)
         order = t["order"]
         offset = np.empty(len(p) + 1, dtype=np.int64)

@@ -24,7 +24,6 @@ synchronised.
 
 from __future__ import annotations
 
-import math
 import time as _time
 
 import numpy as np
@@ -35,7 +34,7 @@ from ..registry import register
 from ..timeline import SNAP, Timeline
 from ..units import LENGTH, TIME
 from .base import ParticleGravityCode
-from .octree import KERNELS, SOFTENINGS, TreeField
+from .octree import KERNELS, SOFTENINGS, TreeCounters, TreeField
 
 __all__ = ["TreeGravity"]
 
@@ -89,8 +88,10 @@ class TreeGravity(ParticleGravityCode):
         self._tree: TreeField | None = None
         self._tree_key = None
         self._positions_dirty = True
-        self._acc = None
+        self._acc = None          # accelerations at the particles' positions ...
+        self._acc_key = None      # ... under these settings
         self.levels = np.empty(0, dtype=np.int64)
+        self._tree_counters = TreeCounters()
 
     # caches -------------------------------------------------------------------
     def _particles_modified(self, name: str) -> None:
@@ -121,7 +122,8 @@ class TreeGravity(ParticleGravityCode):
             p = self.parameters
             self._tree = TreeField(x, self.masses, self._eps(), theta=p.theta, softening=p.softening,
                                    quadrupole=p.quadrupole, leaf_size=p.leaf_size, group_size=p.group_size,
-                                   rebuild_growth=p.rebuild_growth, threads=p.threads, kernel=p.kernel)
+                                   rebuild_growth=p.rebuild_growth, threads=p.threads, kernel=p.kernel,
+                                   counters=self._tree_counters)
             self._tree_key = key
         elif positions is not None or self._positions_dirty:
             self._tree.refresh(x)
@@ -129,25 +131,17 @@ class TreeGravity(ParticleGravityCode):
         return self._tree
 
     @property
-    def tree_counters(self):
-        """Builds, refreshes, interactions and seconds of the current tree (None before the first field)."""
-        return None if self._tree is None else self._tree.counters
-
-    def _checked(self, f: Field, where: str) -> Field:
-        if not (np.isfinite(f.acceleration).all() and np.isfinite(f.potential).all()):
-            bad = int(np.flatnonzero(~np.isfinite(f.acceleration).all(axis=1) | ~np.isfinite(f.potential))[0])
-            raise ParticleError(
-                f"{self.name}: non-finite field at {where} {bad}: coincident particles with zero softening; "
-                "set parameters.epsilon (or the particles' eps) > 0 or separate the particles")
-        return f
+    def tree_counters(self) -> TreeCounters:
+        """Builds, refreshes, interactions and seconds of this code's trees, cumulative."""
+        return self._tree_counters
 
     # field ------------------------------------------------------------------
     def field_at(self, points) -> Field:
         t = self.tree()
         t0 = _time.perf_counter()
         f = t.field_at(points, self.parameters.epsilon)
-        self._count(len(f.potential), t0)
-        return self._checked(f, "point")
+        self._count(t0)
+        return f
 
     def self_field(self, targets=None) -> Field:
         return self.accelerations(targets)
@@ -168,20 +162,22 @@ class TreeGravity(ParticleGravityCode):
         t = self.tree(positions)
         t0 = _time.perf_counter()
         f = t.field(targets)
-        self._count(len(f.potential), t0)
-        return self._checked(f, "particle")
+        self._count(t0)
+        if targets is None and positions is None:
+            self._acc, self._acc_key = f.acceleration, self._settings()
+        return f
 
-    def _count(self, n_targets: int, t0: float) -> None:
+    def _count(self, t0: float) -> None:
         c = self.counters
         c.evaluations += 1
-        c.interactions = self._tree.counters.interactions
+        c.interactions = self._tree_counters.interactions
         c.seconds_force += _time.perf_counter() - t0
 
     def potential(self) -> float:
         return 0.5 * float(np.dot(self.masses, self.self_field().potential))
 
     # block-step integrator -----------------------------------------------------
-    def _desired_levels(self, acc: np.ndarray, eps, era: float, idx) -> np.ndarray:
+    def _desired_levels(self, acc: np.ndarray, eps, era: float, idx, t: float) -> np.ndarray:
         """Level k with era / 2^k <= C sqrt(eps / |a|), clipped at 0; step underflow raises."""
         p = self.parameters
         amag = np.sqrt(np.einsum("ij,ij->i", acc, acc))
@@ -194,7 +190,7 @@ class TreeGravity(ParticleGravityCode):
             j = int(np.argmax(k))
             i = j if idx is None else int(np.asarray(idx)[j])
             raise TimeError(
-                f"{self.name}: step underflow at t = {self._t}: particle {i} needs dt = {dt[j]:.3e} "
+                f"{self.name}: step underflow at t = {t}: particle {i} needs dt = {dt[j]:.3e} "
                 f"< dt_max / 2**max_level = {era / 2 ** p.max_level:.3e}; raise max_level or epsilon")
         return k
 
@@ -212,9 +208,18 @@ class TreeGravity(ParticleGravityCode):
         if np.min(eps) <= 0:
             raise ParameterError(f"{self.name}: block steps dt = C sqrt(eps/|a|) need softening > 0; "
                                  "set parameters.epsilon (or the particles' eps)")
-        # Eras end on multiples of dt_max (from t = 0) or at t_end.
-        for t1 in Timeline(0.0, p.dt_max).boundaries(self._t, t_end):
-            self._era(t1, eps)
+        # Eras end on multiples of dt_max (from t = 0) or at t_end. The call is
+        # atomic: an error in any era puts back the state of the call's start.
+        saved = (self.positions.copy(), self.velocities.copy(), self._acc, self._acc_key, self.levels, self._t)
+        try:
+            for t1 in Timeline(0.0, p.dt_max).boundaries(self._t, t_end):
+                self._era(t1, eps)
+        except Exception:
+            x, v, self._acc, self._acc_key, self.levels, self._t = saved
+            self.positions[...] = x
+            self.velocities[...] = v
+            self._positions_dirty = True
+            raise
 
     def _era(self, t1: float, eps) -> None:
         """Advance every particle from self._t to t1 on block steps; all synchronised at t1."""
@@ -228,9 +233,10 @@ class TreeGravity(ParticleGravityCode):
         x, v, n = self.positions, self.velocities, len(self.masses)
         # Work on copies so that a failure mid-era leaves the particles untouched.
         x, v = x.copy(), v.copy()
-        acc = self._acc if self._acc is not None else self.accelerations().acceleration
-        acc = acc.copy()
-        level = self._desired_levels(acc, eps, era, None)
+        if self._acc is None or self._acc_key != self._settings():
+            self.accelerations()
+        acc = self._acc.copy()
+        level = self._desired_levels(acc, eps, era, None, self._t)
         start = np.zeros(n, dtype=np.int64)
         length = top >> level
         v += 0.5 * (length * tick)[:, None] * acc
@@ -249,7 +255,7 @@ class TreeGravity(ParticleGravityCode):
             particle_steps += len(active)
             if now == top:
                 break
-            want = self._desired_levels(f, eps, era, active)
+            want = self._desired_levels(f, eps, era, active, self._t + now * tick)
             old = level[active]
             # shrink freely; grow one level where the tick is aligned to the doubled step
             aligned = (now % (2 * length[active])) == 0
@@ -263,7 +269,7 @@ class TreeGravity(ParticleGravityCode):
             raise ParticleError(f"{self.name}: non-finite positions or velocities at t = {t1}")
         self.positions[...] = x
         self.velocities[...] = v
-        self._acc = acc
+        self._acc, self._acc_key = acc, self._settings()
         self._positions_dirty = False  # the tree was last refreshed at x
         self.levels = level
         self._t = t1

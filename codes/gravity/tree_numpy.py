@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["octree_build", "node_bounds", "moments", "groups", "walk", "KEY_BITS"]
+__all__ = ["KEY_BITS", "groups", "moments", "node_bounds", "octree_build", "walk"]
 
 KEY_BITS = 21
 

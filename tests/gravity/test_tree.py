@@ -1,5 +1,7 @@
 """Tree gravity: accuracy against the direct oracle, the NumPy twin, reuse, block steps, bad input."""
 
+import itertools
+
 import numpy as np
 import pytest
 from helpers import rel_err, tol
@@ -50,9 +52,9 @@ def test_error_falls_with_theta_and_quadrupole_beats_monopole():
                                       exact)[0]
     for quad in (True, False):
         r = [rms[quad, t] for t in (1.0, 0.7, 0.5, 0.3)]
-        assert all(a > b for a, b in zip(r, r[1:])), r
+        assert all(a > b for a, b in itertools.pairwise(r)), r
     for theta in (1.0, 0.7, 0.5, 0.3):
-        assert rms[True, theta] < 0.6 * rms[False, theta]
+        assert rms[True, theta] < tol("tree.quad_gain") * rms[False, theta]
 
 
 @pytest.mark.parametrize("softening", ["plummer", "spline"])
@@ -70,7 +72,8 @@ def test_compiled_kernels_match_the_numpy_twin(softening, quadrupole, rng):
                    kernel="scalar")
     rec, quad = twin.moments(tf.begin, tf.end, tf.pos, tf.mass, tf.eps, 0.6)
     assert rel_err(tf.rec[:, :4], rec[:, :4]) < tol("tree.twin_rel")
-    assert np.allclose(tf.rec, rec, rtol=1e-12, atol=1e-15) and np.allclose(tf.quad, quad, rtol=1e-11, atol=1e-18)
+    assert np.allclose(tf.rec, rec, rtol=tol("tree.moments_rtol"), atol=1e-15)
+    assert np.allclose(tf.quad, quad, rtol=tol("tree.quad_rtol"), atol=1e-18)
     offset, node = twin.groups(tf.begin, tf.end, tf.next, 16)
     assert np.array_equal(tf.group_offset, offset) and np.array_equal(tf.group_node, node)
     lo, hi = np.empty((len(tf.begin), 3)), np.empty((len(tf.begin), 3))
@@ -85,6 +88,7 @@ def test_compiled_kernels_match_the_numpy_twin(softening, quadrupole, rng):
     assert npn > 0 and npp > 0  # both kinds of interaction are exercised
 
 
+@pytest.mark.skipif(not _core.simd_available(), reason="the AVX-512 kernels need an AVX-512 CPU")
 def test_simd_kernels_agree_with_the_scalar_kernel():
     x, m = sphere(20_000, seed=8)
     f = {k: TreeField(x, m, 1e-3, theta=0.6, kernel=k).field() for k in ("scalar", "double", "mixed")}
@@ -121,7 +125,7 @@ def test_spline_softening_agrees_with_direct_spline():
 
 
 def test_a_subset_gets_bit_for_bit_the_forces_of_the_full_evaluation_at_its_share_of_the_cost(big):
-    x, m, idx, exact = big
+    x, m, idx, _ = big
     tf = TreeField(x, m, 1e-3, theta=0.7)
     c = tf.counters
     full = tf.field()
@@ -132,11 +136,11 @@ def test_a_subset_gets_bit_for_bit_the_forces_of_the_full_evaluation_at_its_shar
     # cost follows the work: 0.1% of the targets cost ~0.1% of the interactions
     before = c.interactions
     tf.field(idx[:100])
-    assert c.interactions - before < 0.0015 * n_full
+    assert c.interactions - before < tol("tree.subset_share") * n_full
 
 
 def test_field_at_arbitrary_points_keeps_the_accuracy(big):
-    x, m, idx, exact = big
+    x, m, idx, _ = big
     tf = TreeField(x, m, 1e-3, theta=0.7)
     pts = x[idx] + 1e-7  # points next to (not at) particles: no self exclusion
     at = tf.field_at(pts, eps=1e-3)
@@ -189,6 +193,50 @@ def test_block_steps_report_underflow_and_need_softening():
     assert np.array_equal(code.positions, snap) and code.time == 0.0
 
 
+def test_an_evolve_that_fails_in_a_later_era_puts_everything_back():
+    # a binary that closes in the third era: the underflow happens mid-call
+    code = TreeGravity(epsilon=1e-5, dt_max=0.1, max_level=10)
+    r = 0.5
+    v = np.sqrt(1 / (2 * r)) * 0.05  # nearly radial infall from r = 0.5
+    code.particles.add_particles(Particles(2, mass=np.full(2, 0.5), position=[[-r / 2, 0, 0], [r / 2, 0, 0]],
+                                           velocity=[[0, v, 0], [0, -v, 0]]))
+    x0, v0 = code.positions.copy(), code.velocities.copy()
+    with pytest.raises(TimeError, match="step underflow at t = (?!0.0)"):
+        code.evolve_model(2.0)
+    assert code.time == 0.0
+    assert np.array_equal(code.positions, x0) and np.array_equal(code.velocities, v0)
+
+
+def test_parameter_changes_refresh_cached_forces_and_counters_accumulate():
+    code = TreeGravity(epsilon=0.05, dt_max=0.01)
+    code.particles.add_particles(plummer(300, seed=9))
+    code.evolve_model(0.01)
+    n1 = code.tree_counters.interactions
+    code.parameters.epsilon = 0.5  # a new tree and new forces
+    code.evolve_model(0.02)
+    exact_eps = direct_field(code.positions, code.positions, code.masses, 0.5, self_index=np.arange(300))
+    assert code._acc_key == code._settings()
+    assert rel_err(code._acc, exact_eps.acceleration) < 1e-2
+    assert code.tree_counters.builds >= 2 and code.tree_counters.interactions > n1
+
+
+def test_one_and_two_particles():
+    one = TreeField(np.zeros((1, 3)), [1.0], 0.1).field()
+    assert np.all(one.acceleration == 0) and np.all(one.potential == 0)
+    two = TreeField(np.array([[0.0, 0, 0], [1.0, 0, 0]]), [1.0, 2.0], 0.0).field()
+    assert np.allclose(two.acceleration, [[2.0, 0, 0], [-1.0, 0, 0]], rtol=1e-15)
+    assert np.allclose(two.potential, [-2.0, -1.0], rtol=1e-15)
+
+
+@pytest.mark.skipif(not _core.simd_available(), reason="the mixed kernel needs an AVX-512 CPU")
+def test_mixed_kernel_stays_finite_for_a_tiny_cluster_with_large_softening(rng):
+    x = rng.random((3000, 3)) * 1e-20
+    m = np.full(3000, 1 / 3000)
+    mixed = TreeField(x, m, 1.0, kernel="mixed").field()
+    double = TreeField(x, m, 1.0, kernel="double").field()
+    assert rel_err(mixed.potential, double.potential) < tol("tree.mixed_rel")
+
+
 def test_bad_input_gives_clear_errors_or_finite_documented_results():
     x, m = sphere(1000, seed=3)
     bad = x.copy()
@@ -201,10 +249,17 @@ def test_bad_input_gives_clear_errors_or_finite_documented_results():
         TreeField(x, m, 0.01, theta=0.0)
     with pytest.raises(ParticleError, match="eps"):
         TreeField(x, m, -1.0)
+    with pytest.raises(ParticleError, match="mass must be a scalar or have shape"):
+        TreeField(x, m[:-1], 0.01)
+    with pytest.raises(ParticleError, match="span more than the float64 range"):
+        TreeField(np.array([[-1e308, 0, 0], [1e308, 0, 0]]), [1.0, 1.0], 0.01)
     tf = TreeField(x, m, 0.01)
     with pytest.raises(ParticleError, match="non-finite position"):
         tf.refresh(bad)
     assert tf.counters.refreshes == 0
+    for eps in (np.nan, -1.0, np.ones(3)):
+        with pytest.raises(ParticleError, match="eps"):
+            tf.field_at(np.zeros((2, 3)), eps=eps)
     # all particles at one point, eps > 0: zero force, phi = -(M - m_i)/eps
     one = np.full((500, 3), 0.25)
     f = TreeField(one, np.full(500, 1 / 500), 0.1).field()
@@ -215,6 +270,8 @@ def test_bad_input_gives_clear_errors_or_finite_documented_results():
     code.particles.add_particles(Particles(2, mass=np.ones(2), position=np.zeros((2, 3))))
     with np.errstate(all="ignore"), pytest.raises(ParticleError, match="coincident particles"):
         code.self_field()
+    with np.errstate(all="ignore"), pytest.raises(ParticleError, match="coincident particles"):
+        TreeField(np.zeros((2, 3)), [1.0, 1.0], 0.0).field()
 
 
 def test_extreme_dynamic_range_of_positions_stays_finite_and_accurate(rng):
@@ -227,4 +284,4 @@ def test_extreme_dynamic_range_of_positions_stays_finite_and_accurate(rng):
     f = TreeField(x, m, 0.0, theta=0.5).field()
     exact = direct_field(x, x, m, 0.0, self_index=np.arange(2000))
     assert np.isfinite(f.acceleration).all() and np.isfinite(f.potential).all()
-    assert errors(f.acceleration, exact.acceleration)[1] < 1e-3
+    assert errors(f.acceleration, exact.acceleration)[1] < tol("tree.extreme_p99")

@@ -55,12 +55,13 @@ void radix_sort(std::vector<std::uint64_t>& key, std::vector<std::int64_t>& idx,
     bool constant = false;
 #pragma omp parallel num_threads(nt)
     {
+      // chunks follow the team actually granted (it may be smaller than nt)
 #if defined(CODES_HAVE_OPENMP)
-      const int tid = omp_get_thread_num();
+      const int tid = omp_get_thread_num(), nth = omp_get_num_threads();
 #else
-      const int tid = 0;
+      const int tid = 0, nth = 1;
 #endif
-      const std::int64_t lo = n * tid / nt, hi = n * (tid + 1) / nt;
+      const std::int64_t lo = n * tid / nth, hi = n * (tid + 1) / nth;
       std::int64_t* c = &count[static_cast<std::size_t>(tid) * buckets];
       for (std::int64_t i = lo; i < hi; ++i) ++c[(key[i] >> shift) & (buckets - 1)];
 #pragma omp barrier
@@ -68,11 +69,11 @@ void radix_sort(std::vector<std::uint64_t>& key, std::vector<std::int64_t>& idx,
       {
         const int d0 = static_cast<int>((key[0] >> shift) & (buckets - 1));
         std::int64_t same = 0;
-        for (int t = 0; t < nt; ++t) same += count[static_cast<std::size_t>(t) * buckets + d0];
+        for (int t = 0; t < nth; ++t) same += count[static_cast<std::size_t>(t) * buckets + d0];
         constant = same == n;
         std::int64_t sum = 0;
         for (int b = 0; b < buckets; ++b)
-          for (int t = 0; t < nt; ++t) {
+          for (int t = 0; t < nth; ++t) {
             const std::int64_t v = count[static_cast<std::size_t>(t) * buckets + b];
             count[static_cast<std::size_t>(t) * buckets + b] = sum;
             sum += v;
@@ -142,6 +143,8 @@ void build(std::int64_t n, const double* pos, int leaf_size, int threads, Tree& 
   if (leaf_size < 1) throw std::invalid_argument("leaf_size must be >= 1");
 #if defined(CODES_HAVE_OPENMP)
   if (threads <= 0) threads = omp_get_max_threads();
+#else
+  threads = 1;
 #endif
   double lo[3] = {pos[0], pos[1], pos[2]}, hi[3] = {pos[0], pos[1], pos[2]};
   for (std::int64_t i = 1; i < n; ++i)

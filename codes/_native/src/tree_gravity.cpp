@@ -79,73 +79,87 @@ struct Lists {
   std::vector<double> px, py, pz, pm, peps;
   std::vector<std::int64_t> pidx;
   std::vector<float> f[12];  // x, y, z, m, sxx, syy, szz, sxy, sxz, syz, tr, e2
+  // what the walk accepted: nodes in double, nodes in float32, leaves
+  std::vector<std::int64_t> near, far, leaves;
   bool mixed = false;
   double centre[3] = {0, 0, 0};
   double scale_l = 1, scale_m = 1;  // float32 units of length and mass
   double near2 = 0, far2 = 0;       // squared distances taking float32 terms
   std::size_t nn = 0, nf = 0, np = 0;
 
-  void clear(bool mixed_, const double* lo, const double* hi, double root_mass) {
-    for (auto* v : {&nx, &ny, &nz, &nm, &sxx, &syy, &szz, &sxy, &sxz, &syz, &ntr, &ne2}) v->clear();
-    for (auto* v : {&px, &py, &pz, &pm, &peps}) v->clear();
-    for (auto& v : f) v.clear();
-    pidx.clear();
+  void start(bool mixed_, const double* lo, const double* hi, double root_mass, double root_eps) {
+    near.clear();
+    far.clear();
+    leaves.clear();
     double half_diag2 = 0;
     for (int a = 0; a < 3; ++a) {
       centre[a] = 0.5 * (lo[a] + hi[a]);
       half_diag2 += (0.5 * (hi[a] - lo[a])) * (0.5 * (hi[a] - lo[a]));
     }
-    mixed = mixed_ && half_diag2 > 0 && root_mass > 0;
+    // float32 only where the scaled softening stays far inside its range
+    // (eps / L up to 1e15; beyond, e.g. a tiny group with large eps, double)
+    mixed = mixed_ && half_diag2 > 0 && root_mass > 0 && root_eps * root_eps < 1e30 * half_diag2;
     scale_l = mixed ? std::sqrt(half_diag2) : 1.0;
     scale_m = mixed ? root_mass : 1.0;
     near2 = half_diag2 * single_near * single_near;
     far2 = half_diag2 * single_far * single_far;
   }
-  void add_node(const Nodes& nd, std::int64_t i, bool quad, double d2) {
-    const double* r = nd.rec + rec_width * i;
-    const double* q = nd.quad + 6 * i;
-    const double z = 0.0;
-    const double v[12] = {r[CX], r[CY], r[CZ], r[MASS],
-                          quad ? q[0] : z, quad ? q[1] : z, quad ? q[2] : z,
-                          quad ? q[3] : z, quad ? q[4] : z, quad ? q[5] : z,
-                          quad ? q[0] + q[1] + q[2] : z, r[EPS2]};
-    if (mixed && d2 >= near2 && d2 <= far2) {
-      // scaled: x' = (x - centre) / L, m' = m / M, S' = S / (M L^2), e2' = e2 / L^2
-      const double il = 1.0 / scale_l, im = 1.0 / scale_m;
-      const double sc[12] = {il, il, il, im, im * il * il, im * il * il, im * il * il, im * il * il,
-                             im * il * il, im * il * il, im * il * il, il * il};
-      for (int k = 0; k < 12; ++k)
-        f[k].push_back(static_cast<float>((k < 3 ? v[k] - centre[k] : v[k]) * sc[k]));
-      return;
-    }
+  void accept(std::int64_t i, double d2) { (mixed && d2 >= near2 && d2 <= far2 ? far : near).push_back(i); }
+
+  // Fill the structure-of-arrays lists from the accepted indices, padded to
+  // W (double) and 16 (float32) lanes with massless entries (eps = 1 keeps
+  // them finite).
+  void fill(const Nodes& nd, const Sources& s, bool quad) {
+    nn = near.size();
+    nf = far.size();
+    const std::size_t nnp = (nn + W - 1) / W * W, nfp = (nf + 15) / 16 * 16;
     std::vector<double>* dst[12] = {&nx, &ny, &nz, &nm, &sxx, &syy, &szz, &sxy, &sxz, &syz, &ntr, &ne2};
-    for (int k = 0; k < 12; ++k) dst[k]->push_back(v[k]);
-  }
-  void add_particles(const Sources& s, std::int64_t b, std::int64_t e) {
-    for (std::int64_t j = b; j < e; ++j) {
-      px.push_back(s.pos[3 * j]);
-      py.push_back(s.pos[3 * j + 1]);
-      pz.push_back(s.pos[3 * j + 2]);
-      pm.push_back(s.mass[j]);
-      peps.push_back(s.eps[j]);
-      pidx.push_back(j);
+    for (int k = 0; k < 12; ++k) {
+      dst[k]->assign(nnp, k == 11 ? 1.0 : 0.0);
+      f[k].assign(nfp, k == 11 ? 1.0f : 0.0f);
     }
-  }
-  void pad() {
-    nn = nm.size();
-    nf = f[3].size();
-    np = pm.size();
-    while (nm.size() % W) {
-      for (auto* v : {&nx, &ny, &nz, &nm, &sxx, &syy, &szz, &sxy, &sxz, &syz, &ntr}) v->push_back(0.0);
-      ne2.push_back(1.0);
+    const double il = 1.0 / scale_l, im = 1.0 / scale_m, iq = im * il * il;
+    for (std::size_t j = 0; j < nn; ++j) {
+      const double* r = nd.rec + rec_width * near[j];
+      const double* q = nd.quad + 6 * near[j];
+      nx[j] = r[CX];
+      ny[j] = r[CY];
+      nz[j] = r[CZ];
+      nm[j] = r[MASS];
+      ne2[j] = r[EPS2];
+      if (quad) {
+        sxx[j] = q[0], syy[j] = q[1], szz[j] = q[2], sxy[j] = q[3], sxz[j] = q[4], syz[j] = q[5];
+        ntr[j] = q[0] + q[1] + q[2];
+      }
     }
-    while (f[3].size() % 16)
-      for (int k = 0; k < 12; ++k) f[k].push_back(k == 11 ? 1.0f : 0.0f);
-    while (pm.size() % W) {
-      for (auto* v : {&px, &py, &pz, &pm}) v->push_back(0.0);
-      peps.push_back(1.0);
-      pidx.push_back(-2);
+    // float32, scaled: x' = (x - centre) / L, m' = m / M, S' = S / (M L^2), e2' = e2 / L^2
+    for (std::size_t j = 0; j < nf; ++j) {
+      const double* r = nd.rec + rec_width * far[j];
+      const double* q = nd.quad + 6 * far[j];
+      for (int a = 0; a < 3; ++a) f[a][j] = static_cast<float>((r[CX + a] - centre[a]) * il);
+      f[3][j] = static_cast<float>(r[MASS] * im);
+      f[11][j] = static_cast<float>(r[EPS2] * il * il);
+      if (quad) {
+        for (int k = 0; k < 6; ++k) f[4 + k][j] = static_cast<float>(q[k] * iq);
+        f[10][j] = static_cast<float>((q[0] + q[1] + q[2]) * iq);
+      }
     }
+    np = 0;
+    for (std::int64_t i : leaves) np += static_cast<std::size_t>(nd.end[i] - nd.begin[i]);
+    const std::size_t npp = (np + W - 1) / W * W;
+    for (auto* v : {&px, &py, &pz, &pm}) v->assign(npp, 0.0);
+    peps.assign(npp, 1.0);
+    pidx.assign(npp, -2);
+    std::size_t j = 0;
+    for (std::int64_t i : leaves)
+      for (std::int64_t k = nd.begin[i]; k < nd.end[i]; ++k, ++j) {
+        px[j] = s.pos[3 * k];
+        py[j] = s.pos[3 * k + 1];
+        pz[j] = s.pos[3 * k + 2];
+        pm[j] = s.mass[k];
+        peps[j] = s.eps[k];
+        pidx[j] = k;
+      }
   }
 };
 
@@ -394,16 +408,18 @@ inline double sq(double x) { return x * x; }
 
 // Squared distance from point c to the box [lo, hi].
 inline double point_box2(const double* c, const double* lo, const double* hi) {
-  double d2 = 0;
-  for (int a = 0; a < 3; ++a) d2 += sq(std::max({lo[a] - c[a], 0.0, c[a] - hi[a]}));
-  return d2;
+  const double dx = std::max(0.0, std::max(lo[0] - c[0], c[0] - hi[0]));
+  const double dy = std::max(0.0, std::max(lo[1] - c[1], c[1] - hi[1]));
+  const double dz = std::max(0.0, std::max(lo[2] - c[2], c[2] - hi[2]));
+  return dx * dx + dy * dy + dz * dz;
 }
 
 // Squared distance between boxes (0 when they touch or overlap).
 inline double box_box2(const double* lo1, const double* hi1, const double* lo2, const double* hi2) {
-  double d2 = 0;
-  for (int a = 0; a < 3; ++a) d2 += sq(std::max({lo1[a] - hi2[a], 0.0, lo2[a] - hi1[a]}));
-  return d2;
+  const double dx = std::max(0.0, std::max(lo1[0] - hi2[0], lo2[0] - hi1[0]));
+  const double dy = std::max(0.0, std::max(lo1[1] - hi2[1], lo2[1] - hi1[1]));
+  const double dz = std::max(0.0, std::max(lo1[2] - hi2[2], lo2[2] - hi1[2]));
+  return dx * dx + dy * dy + dz * dz;
 }
 
 }  // namespace
@@ -414,8 +430,26 @@ double moments(std::int64_t n_nodes, const std::int64_t* begin, const std::int64
                const std::int64_t* next, const Sources& s, double theta, double* rec, double* quad,
                double* size, const double* size_ref, int threads) {
   const int nt = thread_count(threads);
+  // Opening radius l / theta + delta (stored squared), the node size l, and
+  // the growth l / l_ref of node i once its record is complete.
+  auto finish = [&](std::int64_t i, double& ratio, std::int64_t& counted) {
+    double* r = rec + rec_width * i;
+    double l = 0, d2 = 0;
+    for (int a = 0; a < 3; ++a) {
+      l = std::max(l, r[HI + a] - r[LO + a]);
+      d2 += sq(r[CX + a] - 0.5 * (r[LO + a] + r[HI + a]));
+    }
+    r[OPEN2] = sq(l / theta + std::sqrt(d2));
+    if (size) size[i] = l;
+    if (size_ref && size_ref[i] > 0) {
+      ratio += l / size_ref[i];
+      ++counted;
+    }
+  };
+  double ratio = 0;
+  std::int64_t counted = 0;
   // Leaves from their particles: two passes (centre of mass, then moments about it).
-#pragma omp parallel for num_threads(nt) schedule(static) if (n_nodes >= min_parallel_nodes)
+#pragma omp parallel for num_threads(nt) schedule(static) reduction(+ : ratio, counted) if (n_nodes >= min_parallel_nodes)
   for (std::int64_t i = 0; i < n_nodes; ++i) {
     if (next[i] != i + 1) continue;
     double m = 0, c[3] = {0, 0, 0}, l[3], h[3], e = 0, e2 = 0;
@@ -453,10 +487,11 @@ double moments(std::int64_t n_nodes, const std::int64_t* begin, const std::int64
       r[HI + a] = h[a];
     }
     for (int a = 0; a < 6; ++a) quad[6 * i + a] = q[a];
+    finish(i, ratio, counted);
   }
   // Internal nodes from their children (children follow their parent in
   // pre-order, so a reverse sweep sees them first); parallel-axis theorem.
-  auto combine = [&](std::int64_t i) {
+  auto combine = [&](std::int64_t i, double& ratio, std::int64_t& counted) {
     if (next[i] == i + 1) return;
     double* r = rec + rec_width * i;
     const double* r1 = rec + rec_width * (i + 1);
@@ -496,6 +531,7 @@ double moments(std::int64_t n_nodes, const std::int64_t* begin, const std::int64
       r[HI + a] = h[a];
     }
     for (int a = 0; a < 6; ++a) quad[6 * i + a] = q[a];
+    finish(i, ratio, counted);
   };
   // Subtrees of <= cutoff particles are swept in parallel, the nodes above
   // them afterwards.
@@ -511,28 +547,10 @@ double moments(std::int64_t n_nodes, const std::int64_t* begin, const std::int64
       ++i;
     }
   }
-#pragma omp parallel for num_threads(nt) schedule(dynamic, 1) if (n_nodes >= min_parallel_nodes)
+#pragma omp parallel for num_threads(nt) schedule(dynamic, 1) reduction(+ : ratio, counted) if (n_nodes >= min_parallel_nodes)
   for (std::size_t k = 0; k < tasks.size(); ++k)
-    for (std::int64_t i = next[tasks[k]] - 1; i >= tasks[k]; --i) combine(i);
-  for (auto it = top.rbegin(); it != top.rend(); ++it) combine(*it);
-  // Opening radius l / theta + delta (stored squared).
-  double ratio = 0;
-  std::int64_t counted = 0;
-#pragma omp parallel for num_threads(nt) schedule(static) reduction(+ : ratio, counted) if (n_nodes >= min_parallel_nodes)
-  for (std::int64_t i = 0; i < n_nodes; ++i) {
-    double* r = rec + rec_width * i;
-    double l = 0, d2 = 0;
-    for (int a = 0; a < 3; ++a) {
-      l = std::max(l, r[HI + a] - r[LO + a]);
-      d2 += sq(r[CX + a] - 0.5 * (r[LO + a] + r[HI + a]));
-    }
-    r[OPEN2] = sq(l / theta + std::sqrt(d2));
-    if (size) size[i] = l;
-    if (size_ref && size_ref[i] > 0) {
-      ratio += l / size_ref[i];
-      ++counted;
-    }
-  }
+    for (std::int64_t i = next[tasks[k]] - 1; i >= tasks[k]; --i) combine(i, ratio, counted);
+  for (auto it = top.rbegin(); it != top.rend(); ++it) combine(*it, ratio, counted);
   return counted ? ratio / static_cast<double>(counted) : 1.0;
 }
 
@@ -592,7 +610,7 @@ Counts walk(const Params& p, const Nodes& nd, const Sources& s, const Targets& t
           }
         }
       }
-      L.clear(simd && p.single_far, glo, ghi, nd.rec[MASS]);
+      L.start(simd && p.single_far, glo, ghi, nd.rec[MASS], std::max(nd.rec[EPS], geps));
       std::int64_t i = 0;
       while (i < nd.n) {
         const double* r = nd.rec + rec_width * i;
@@ -603,16 +621,16 @@ Counts walk(const Params& p, const Nodes& nd, const Sources& s, const Targets& t
           use = plummer ? bb > 0 : bb > sq(2.8 * std::max(geps, r[EPS]));
         }
         if (use) {
-          L.add_node(nd, i, p.quadrupole, d2);
+          L.accept(i, d2);
           i = nd.next[i];
         } else if (nd.next[i] == i + 1) {
-          L.add_particles(s, nd.begin[i], nd.end[i]);
+          L.leaves.push_back(i);
           i = nd.next[i];
         } else {
           ++i;
         }
       }
-      L.pad();
+      L.fill(nd, s, p.quadrupole);
       for (std::int64_t k = g0; k < g1; k += 2) {
         const int nk = k + 1 < g1 ? 2 : 1;  // targets in this pass
         double out[2][4] = {{0, 0, 0, 0}, {0, 0, 0, 0}};
