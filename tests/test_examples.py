@@ -31,9 +31,13 @@ def test_cluster_example_orbits_the_galaxy():
     assert 7.5 < r < 8.5  # a near-circular orbit at 8 kpc for 10 of its ~250 Myr
 
 
+def test_plummer_tree_example_conserves_energy():
+    assert _example("plummer_tree")["main"](n=1000, crossing_times=1.0) < 1e-3
+
+
 def test_every_example_is_tested():
     scripts = {p.stem for p in (ROOT / "examples").glob("*.py")}
-    assert scripts == {"kepler_bridge", "cluster_in_galaxy"}
+    assert scripts == {"kepler_bridge", "cluster_in_galaxy", "plummer_tree"}
 
 
 def test_default_command_prints_the_summary_table(capsys):

@@ -23,7 +23,7 @@ constexpr int W = 8;  // list padding: one AVX-512 register of doubles
 // more than it saves; on a loaded machine each barrier may wait a scheduler
 // slice for a descheduled thread).
 constexpr std::int64_t min_parallel_nodes = 4096;
-constexpr std::int64_t min_parallel_targets = 64;
+constexpr std::int64_t min_parallel_targets = 2048;
 
 // Mixed precision: node terms run in float32 in units scaled to the group
 // (length L = the group box's half-diagonal, mass = the root's mass), for
