@@ -12,8 +12,9 @@ For Plummer spheres (fixed seed) of each N and each opening angle theta:
   tree is refreshed (moments and bounds, no sort) and the subset evaluated.
   The last column is the cost relative to the full evaluation;
 * the same full evaluation in pytreegrav and rebound's tree when they are
-  installed (``bridge.peers``), each against the direct oracle with its own
-  softening law, and the ratio of their time to ours.
+  installed (``bridge.peers``), each in its own subprocess (numba's threads
+  must not spin beside ours), against the direct oracle with its own
+  softening law, and the ratio of their time to ours (build + full).
 """
 
 from __future__ import annotations
@@ -65,13 +66,13 @@ def _peer_rows(x, m, idx, theta, threads, t_ours, max_rebound_n):
         # pytreegrav softens with the GADGET-2 spline (support 2.8 EPS): its oracle is the direct spline sum
         exact = direct_field(x[idx], x, m, EPS, "spline", self_index=idx).acceleration
         for quad in (True, False):
-            acc, _, sec = peers.pytreegrav_field(x, m, EPS, theta, threads=threads, quadrupole=quad)
+            acc, _, sec = peers.isolated("pytreegrav_field", x, m, EPS, theta, threads=threads, quadrupole=quad)
             rows.append((f"pytreegrav {have['pytreegrav']} {'quad' if quad else 'mono'}", sec,
                          *_errors(acc[idx], exact), f"{sec / t_ours:.1f}x ours"))
     else:
         rows.append(("pytreegrav", None, None, None, "not installed (pip install pytreegrav)"))
     if have.get("rebound") and len(m) <= max_rebound_n:
-        acc, sec = peers.rebound_tree_field(x, m, EPS, theta)
+        acc, sec = peers.isolated("rebound_tree_field", x, m, EPS, theta)
         exact = direct_field(x[idx], x, m, EPS, self_index=idx).acceleration
         rows.append((f"rebound tree {have['rebound']}", sec, *_errors(acc[idx], exact), f"{sec / t_ours:.1f}x ours"))
     elif have.get("rebound"):

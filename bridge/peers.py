@@ -32,11 +32,16 @@ from __future__ import annotations
 
 import importlib.metadata
 import importlib.util
+import json
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
-__all__ = ["PYSPH_UNAVAILABLE_REASON", "SPLINE_H_PER_EPS", "available", "pysph_density_force_step",
+__all__ = ["PYSPH_UNAVAILABLE_REASON", "SPLINE_H_PER_EPS", "available", "isolated", "pysph_density_force_step",
            "pytreegrav_field", "rebound_tree_field"]
 
 PEERS = ("pytreegrav", "rebound", "pysph")
@@ -255,3 +260,41 @@ def pysph_density_force_step(n_side: int = 46, positions=None, box: float = 1.0,
         d -= box * np.round(d / box)
         counts.append(np.count_nonzero((d * d).sum(1) < (2.0 * hs[i]) ** 2))
     return seconds, float(np.mean(counts))
+
+
+# isolation -----------------------------------------------------------------------
+def isolated(name: str, *arrays, **kwargs) -> tuple:
+    """Run adapter ``name`` (e.g. "pytreegrav_field") in a fresh Python process.
+
+    A peer's threading runtime (numba's OpenMP layer keeps its threads
+    spinning after each parallel region) must not share a process with our
+    OpenMP kernels, or whichever runs second is timed on a contended machine.
+    Arrays go through a temporary .npz file; the adapter's tuple comes back
+    with None kept as None.
+    """
+    with tempfile.TemporaryDirectory() as d:
+        inp, out = Path(d) / "in.npz", Path(d) / "out.npz"
+        np.savez(inp, *[np.asarray(a) for a in arrays])
+        subprocess.run([sys.executable, "-m", "bridge.peers", name, str(inp), str(out), json.dumps(kwargs)],
+                       check=True)
+        with np.load(out) as r:
+            n = int(r["n"])
+            return tuple(None if f"none{i}" in r.files else (r[f"r{i}"][()] if r[f"r{i}"].ndim == 0 else r[f"r{i}"])
+                         for i in range(n))
+
+
+def _main(argv) -> None:
+    name, inp, out, kwargs = argv
+    if name not in ("pytreegrav_field", "rebound_tree_field", "pysph_density_force_step"):
+        raise SystemExit(f"unknown adapter {name!r}")
+    with np.load(inp) as a:
+        args = [a[f"arr_{i}"] for i in range(len(a.files))]
+    res = globals()[name](*args, **json.loads(kwargs))
+    payload = {"n": np.array(len(res))}
+    for i, v in enumerate(res):
+        payload[f"none{i}" if v is None else f"r{i}"] = np.array(0) if v is None else np.asarray(v)
+    np.savez(out, **payload)
+
+
+if __name__ == "__main__":
+    _main(sys.argv[1:])

@@ -84,7 +84,7 @@ class TreeField:
     """
 
     def __init__(self, positions, masses, eps, *, theta: float = 0.7, softening: str = "plummer",
-                 quadrupole: bool = True, leaf_size: int = 8, group_size: int = 32,
+                 quadrupole: bool = True, leaf_size: int = 8, group_size: int = 128,
                  rebuild_growth: float = 1.3, G: float = 1.0, threads: int = 0, kernel: str = "mixed",
                  counters: TreeCounters | None = None):
         if not (np.isfinite(theta) and theta > 0):

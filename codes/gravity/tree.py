@@ -72,7 +72,7 @@ class TreeGravity(ParticleGravityCode):
                   check=_theta),
         Parameter("quadrupole", True, "add quadrupole moments to the nodes' monopoles", choices=(True, False)),
         Parameter("leaf_size", 8, "most particles in a tree leaf", check=_positive_int),
-        Parameter("group_size", 64, "most targets sharing one interaction list (Barnes 1990)", check=_positive_int),
+        Parameter("group_size", 128, "most targets sharing one interaction list (Barnes 1990)", check=_positive_int),
         Parameter("rebuild_growth", 1.3, "rebuild when the summed node size grew by this factor since the build",
                   check=_at_least_one),
         Parameter("step_factor", 0.1, "C in dt = C sqrt(eps / |a|)", check=positive),
