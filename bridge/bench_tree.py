@@ -7,10 +7,13 @@ For Plummer spheres (fixed seed) of each N and each opening angle theta:
   percentile of |a - a_direct| / |a_direct| on 1000 random targets (all
   targets below N = 1000) against the direct-summation oracle with the same
   softening;
-* ``1%`` / ``0.1%`` active, ``fresh``: build the tree, then the subset;
-  ``reuse``: the particles moved a little (1e-4 of the virial radius), the
-  tree is refreshed (moments and bounds, no sort) and the subset evaluated.
-  The last column is the cost relative to the full evaluation;
+* ``1%`` / ``0.1%`` active, ``random`` (scattered over the sphere: every
+  active particle in its own group, the worst case) or ``clustered`` (the
+  particles nearest to one point, as a dense short-step region); ``fresh
+  build``: build the tree, then the subset; ``refresh``: the particles moved
+  a little (1e-4 of the virial radius), the tree is refreshed (moments and
+  bounds, no sort) and the subset evaluated. The last column is the cost
+  relative to the full evaluation;
 * the same full evaluation in pytreegrav and rebound's tree when they are
   installed (``bridge.peers``), each in its own subprocess (numba's threads
   must not spin beside ours), against the direct oracle with its own
@@ -90,7 +93,7 @@ def bench_tree(sizes=(10_000, 100_000, 1_000_000), thetas=(0.5, 0.7), threads: i
          f"threads: {threads}"),
         f"Plummer sphere (Henon units, seed 1), Plummer softening eps = {EPS}, quadrupole, group walk",
         "",
-        f"{'N':>8} {'theta':>5} {'what':<26} {'seconds':>9} {'particles/s':>12} {'rms err':>9} {'p99 err':>9}  note",
+        f"{'N':>8} {'theta':>5} {'what':<28} {'seconds':>9} {'particles/s':>12} {'rms err':>9} {'p99 err':>9}  note",
     ]
     rng = np.random.default_rng(0)
     for n in sizes:
@@ -106,24 +109,28 @@ def bench_tree(sizes=(10_000, 100_000, 1_000_000), thetas=(0.5, 0.7), threads: i
             f, t_full = _timed(tf.field)
             rms, p99 = _errors(f.acceleration[idx], exact.acceleration)
             per = (tf.counters.pp + tf.counters.pn) / n
-            lines.append(f"{n:>8} {theta:>5} {'build':<26} {t_build:>9.4f} {n / t_build:>12.3e} {'':>9} {'':>9}")
-            lines.append(f"{n:>8} {theta:>5} {'full evaluation':<26} {t_full:>9.4f} {n / t_full:>12.3e} "
+            lines.append(f"{n:>8} {theta:>5} {'build':<28} {t_build:>9.4f} {n / t_build:>12.3e} {'':>9} {'':>9}")
+            lines.append(f"{n:>8} {theta:>5} {'full evaluation':<28} {t_full:>9.4f} {n / t_full:>12.3e} "
                          f"{rms:>9.2e} {p99:>9.2e}  {per:.0f} interactions/particle")
             for frac in (0.01, 0.001):
                 k = max(1, int(frac * n))
-                sub = np.sort(rng.choice(n, k, replace=False))
-                _, t_fresh = _timed(partial(_fresh, make, sub))
-                _, t_reuse = _timed(partial(_refreshed, make(), moved, sub))
-                for label, t in ((f"{frac:.1%} active, fresh build", t_fresh),
-                                 (f"{frac:.1%} active, refresh", t_reuse)):
-                    lines.append(f"{n:>8} {theta:>5} {label:<26} {t:>9.4f} {k / t:>12.3e} {'':>9} {'':>9}  "
-                                 f"{t / t_full:.2%} of full")
+                scattered = np.sort(rng.choice(n, k, replace=False))
+                # clustered: the k particles nearest to a random particle (as a dense, short-step region)
+                d2 = np.sum((x - x[rng.integers(n)]) ** 2, axis=1)
+                clustered = np.sort(np.argpartition(d2, k - 1)[:k])
+                for kind, sub in (("random", scattered), ("clustered", clustered)):
+                    _, t_fresh = _timed(partial(_fresh, make, sub))
+                    _, t_reuse = _timed(partial(_refreshed, make(), moved, sub))
+                    for label, t in ((f"{frac:.1%} {kind}, fresh build", t_fresh),
+                                     (f"{frac:.1%} {kind}, refresh", t_reuse)):
+                        lines.append(f"{n:>8} {theta:>5} {label:<28} {t:>9.4f} {k / t:>12.3e} {'':>9} {'':>9}  "
+                                     f"{t / t_full:.2%} of full")
             for name, sec, prms, pp99, note in _peer_rows(x, m, idx, theta, threads, t_build + t_full,
                                                           max_rebound_n):
                 if sec is None:
-                    lines.append(f"{n:>8} {theta:>5} {name:<26} {'-':>9} {'':>12} {'':>9} {'':>9}  {note}")
+                    lines.append(f"{n:>8} {theta:>5} {name:<28} {'-':>9} {'':>12} {'':>9} {'':>9}  {note}")
                 else:
-                    lines.append(f"{n:>8} {theta:>5} {name:<26} {sec:>9.4f} {n / sec:>12.3e} {prms:>9.2e} "
+                    lines.append(f"{n:>8} {theta:>5} {name:<28} {sec:>9.4f} {n / sec:>12.3e} {prms:>9.2e} "
                                  f"{pp99:>9.2e}  {note}")
     lines.append("")
     lines.append("errors: |a - a_direct| / |a_direct| on 1000 random particles against direct summation with each "

@@ -61,7 +61,7 @@ def test_bench_tree_prints_its_table():
     from bridge.bench import BENCHES
 
     table = BENCHES["tree"](sizes=(3000,), thetas=(0.7,))
-    assert "full evaluation" in table and "0.1% active, refresh" in table and "pytreegrav" in table
+    assert "full evaluation" in table and "0.1% clustered, refresh" in table and "pytreegrav" in table
 
 
 def test_bench_direct_prints_its_table():
