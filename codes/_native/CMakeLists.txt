@@ -25,6 +25,7 @@ nanobind_add_module(_core NB_STATIC
   src/direct_sum.cpp
   src/octree.cpp
   src/peak.cpp
+  src/sph.cpp
 )
 target_include_directories(_core PRIVATE include)
 # -ffp-contract=off: the scalar loops give the same bits with and without FMA

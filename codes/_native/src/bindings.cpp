@@ -15,6 +15,7 @@
 #include "codes/direct_sum.hpp"
 #include "codes/octree.hpp"
 #include "codes/peak.hpp"
+#include "codes/sph.hpp"
 
 #if defined(CODES_HAVE_OPENMP)
 #include <omp.h>
@@ -102,6 +103,150 @@ static void octree_bounds(Idx begin, Idx end, Idx next, Vec3 pos_sorted, Out3 lo
   octree::node_bounds(n, begin.data(), end.data(), next.data(), pos_sorted.data(), lo.data(), hi.data(), threads);
 }
 
+// ---- SPH ----
+using IdxOut = nb::ndarray<std::int64_t, nb::shape<-1>, nb::c_contig, nb::device::cpu>;
+using I32Out = nb::ndarray<std::int32_t, nb::shape<-1>, nb::c_contig, nb::device::cpu>;
+
+static sph::Box sph_box(bool periodic, Vec L) {
+  if (L.shape(0) != 3) throw std::invalid_argument("box must have 3 lengths");
+  sph::Box b;
+  b.periodic = periodic;
+  for (int k = 0; k < 3; ++k) b.L[k] = L.data()[k];
+  return b;
+}
+
+static sph::TreeView sph_tree(Idx begin, Idx end, Idx next, Vec3 lo, Vec3 hi, const double* hmax) {
+  const auto n = static_cast<std::int64_t>(begin.shape(0));
+  if (static_cast<std::int64_t>(end.shape(0)) != n || static_cast<std::int64_t>(next.shape(0)) != n ||
+      static_cast<std::int64_t>(lo.shape(0)) != n || static_cast<std::int64_t>(hi.shape(0)) != n)
+    throw std::invalid_argument("begin, end, next, lo, hi must have one row per node");
+  sph::TreeView t;
+  t.n_nodes = n;
+  t.begin = begin.data();
+  t.end = end.data();
+  t.next = next.data();
+  t.lo = lo.data();
+  t.hi = hi.data();
+  t.hmax = hmax;
+  return t;
+}
+
+static sph::Kernel sph_kernel(int k) {
+  if (k < 0 || k > 2) throw std::invalid_argument("kernel must be 0 (cubic), 1 (wendland_c2) or 2 (wendland_c4)");
+  return static_cast<sph::Kernel>(k);
+}
+
+static void sph_check_slots(Idx tslot, std::int64_t n) {
+  for (std::int64_t t = 0; t < static_cast<std::int64_t>(tslot.shape(0)); ++t)
+    if (tslot.data()[t] < 0 || tslot.data()[t] >= n) throw std::invalid_argument("target slot out of range");
+}
+
+static std::int64_t sph_density(int kernel, double n_ngb, double tol, int max_iter, std::int64_t max_ngb,
+                                bool periodic, Vec L, int threads, Idx begin, Idx end, Idx next, Vec3 lo,
+                                Vec3 hi, Idx tslot, Vec3 pos_s, Vec3 vel_s, Vec mass_s, Out H_io, Out rho,
+                                Out omega, Out divv, Out curlv, IdxOut n_inside, I32Out status) {
+  const auto m = static_cast<std::int64_t>(tslot.shape(0));
+  const auto n = static_cast<std::int64_t>(pos_s.shape(0));
+  if (static_cast<std::int64_t>(vel_s.shape(0)) != n || static_cast<std::int64_t>(mass_s.shape(0)) != n)
+    throw std::invalid_argument("pos_s, vel_s, mass_s must have one row per particle");
+  for (auto len : {H_io.shape(0), rho.shape(0), omega.shape(0), divv.shape(0), curlv.shape(0),
+                   n_inside.shape(0), status.shape(0)})
+    if (static_cast<std::int64_t>(len) != m) throw std::invalid_argument("outputs must have one entry per target");
+  sph_check_slots(tslot, n);
+  sph::DensityParams p;
+  p.kernel = sph_kernel(kernel);
+  p.n_ngb = n_ngb;
+  p.tol = tol;
+  p.max_iter = max_iter;
+  p.max_ngb = max_ngb;
+  p.box = sph_box(periodic, L);
+  p.threads = threads;
+  const sph::TreeView t = sph_tree(begin, end, next, lo, hi, nullptr);
+  nb::gil_scoped_release release;
+  return sph::density(p, t, m, tslot.data(), pos_s.data(), vel_s.data(), mass_s.data(), H_io.data(),
+                      rho.data(), omega.data(), divv.data(), curlv.data(), n_inside.data(), status.data());
+}
+
+static std::int64_t sph_force(int kernel, double alpha, bool periodic, Vec L, int threads, Idx begin, Idx end,
+                              Idx next, Vec3 lo, Vec3 hi, Vec hmax, Idx tslot, Vec3 pos_s, Vec3 vel_s,
+                              Vec mass_s, Vec H_s, Vec rho_s, Vec A_s, Vec c_s, Vec bal_s, Out3 acc, Out dudt,
+                              Out vsig) {
+  const auto m = static_cast<std::int64_t>(tslot.shape(0));
+  const auto n = static_cast<std::int64_t>(pos_s.shape(0));
+  for (auto len : {vel_s.shape(0), mass_s.shape(0), H_s.shape(0), rho_s.shape(0), A_s.shape(0), c_s.shape(0),
+                   bal_s.shape(0)})
+    if (static_cast<std::int64_t>(len) != n) throw std::invalid_argument("neighbour arrays must have one row per particle");
+  if (static_cast<std::int64_t>(acc.shape(0)) != m || static_cast<std::int64_t>(dudt.shape(0)) != m ||
+      static_cast<std::int64_t>(vsig.shape(0)) != m)
+    throw std::invalid_argument("outputs must have one entry per target");
+  if (hmax.shape(0) != begin.shape(0)) throw std::invalid_argument("hmax must have one entry per node");
+  sph_check_slots(tslot, n);
+  sph::ForceParams p;
+  p.kernel = sph_kernel(kernel);
+  p.alpha = alpha;
+  p.box = sph_box(periodic, L);
+  p.threads = threads;
+  const sph::TreeView t = sph_tree(begin, end, next, lo, hi, hmax.data());
+  nb::gil_scoped_release release;
+  return sph::force(p, t, m, tslot.data(), pos_s.data(), vel_s.data(), mass_s.data(), H_s.data(), rho_s.data(),
+                    A_s.data(), c_s.data(), bal_s.data(), acc.data(), dudt.data(), vsig.data());
+}
+
+static std::int64_t sph_predict(int eos, double gamma, double c_iso, bool periodic, Vec L, int threads, Idx order,
+                                double t, Vec t0, Vec3 x0, Vec3 v0, Vec3 a, Vec u0, Vec dudt, Vec H0, Vec rho0,
+                                Vec divv, Vec omega, Vec bal, Out3 pos_s, Out3 vel_s, Out u_s, Out H_s, Out rho_s,
+                                Out A_s, Out c_s, Out bal_s) {
+  const auto n = static_cast<std::int64_t>(order.shape(0));
+  for (auto len : {t0.shape(0), x0.shape(0), v0.shape(0), a.shape(0), u0.shape(0), dudt.shape(0), H0.shape(0),
+                   rho0.shape(0), divv.shape(0), omega.shape(0), bal.shape(0), pos_s.shape(0), vel_s.shape(0),
+                   u_s.shape(0), H_s.shape(0), rho_s.shape(0), A_s.shape(0), c_s.shape(0), bal_s.shape(0)})
+    if (static_cast<std::int64_t>(len) != n) throw std::invalid_argument("every array must have one row per particle");
+  for (std::int64_t k = 0; k < n; ++k)
+    if (order.data()[k] < 0 || order.data()[k] >= n) throw std::invalid_argument("order entry out of range");
+  if (eos != 0 && eos != 1) throw std::invalid_argument("eos must be 0 (ideal) or 1 (isothermal)");
+  sph::PredictParams p;
+  p.eos = static_cast<sph::Eos>(eos);
+  p.gamma = gamma;
+  p.c_iso = c_iso;
+  p.box = sph_box(periodic, L);
+  p.threads = threads;
+  nb::gil_scoped_release release;
+  return sph::predict(p, n, order.data(), t, t0.data(), x0.data(), v0.data(), a.data(), u0.data(), dudt.data(),
+                      H0.data(), rho0.data(), divv.data(), omega.data(), bal.data(), pos_s.data(), vel_s.data(),
+                      u_s.data(), H_s.data(), rho_s.data(), A_s.data(), c_s.data(), bal_s.data());
+}
+
+static void sph_node_hmax(Idx begin, Idx end, Idx next, Vec H_s, Out hmax, int threads) {
+  const auto n = static_cast<std::int64_t>(begin.shape(0));
+  if (static_cast<std::int64_t>(end.shape(0)) != n || static_cast<std::int64_t>(next.shape(0)) != n ||
+      static_cast<std::int64_t>(hmax.shape(0)) != n)
+    throw std::invalid_argument("begin, end, next, hmax must have one entry per node");
+  nb::gil_scoped_release release;
+  sph::node_hmax(n, begin.data(), end.data(), next.data(), H_s.data(), hmax.data(), threads);
+}
+
+static std::int64_t sph_limiter_scatter(bool periodic, Vec L, int threads, Idx begin, Idx end, Idx next, Vec3 lo,
+                                        Vec3 hi, Idx tslot, Idx level, Vec3 pos_s, Vec H_s, IdxOut maxlev_s) {
+  const auto n = static_cast<std::int64_t>(pos_s.shape(0));
+  if (level.shape(0) != tslot.shape(0)) throw std::invalid_argument("level must have one entry per target");
+  if (static_cast<std::int64_t>(H_s.shape(0)) != n || static_cast<std::int64_t>(maxlev_s.shape(0)) != n)
+    throw std::invalid_argument("H_s, maxlev_s must have one entry per particle");
+  sph_check_slots(tslot, n);
+  const sph::Box b = sph_box(periodic, L);
+  const sph::TreeView t = sph_tree(begin, end, next, lo, hi, nullptr);
+  nb::gil_scoped_release release;
+  return sph::limiter_scatter(b, t, static_cast<std::int64_t>(tslot.shape(0)), tslot.data(), level.data(),
+                              pos_s.data(), H_s.data(), maxlev_s.data(), threads);
+}
+
+static void sph_kernel_eval(int kernel, Vec r, double H, Out w, Out dwdr, Out dwdH) {
+  const auto n = static_cast<std::int64_t>(r.shape(0));
+  if (static_cast<std::int64_t>(w.shape(0)) != n || static_cast<std::int64_t>(dwdr.shape(0)) != n ||
+      static_cast<std::int64_t>(dwdH.shape(0)) != n)
+    throw std::invalid_argument("w, dwdr, dwdH must have one entry per r");
+  sph::kernel_eval(sph_kernel(kernel), n, r.data(), H, w.data(), dwdr.data(), dwdH.data());
+}
+
 static int max_threads() {
 #if defined(CODES_HAVE_OPENMP)
   return omp_get_max_threads();
@@ -137,5 +282,45 @@ NB_MODULE(_core, m) {
         nb::arg("next").noconvert(), nb::arg("pos_sorted").noconvert(), nb::arg("lo").noconvert(),
         nb::arg("hi").noconvert(), nb::arg("threads"),
         "Bounding box of each node's particles (writes lo, hi).");
+  // SPH
+  m.def("sph_density", &sph_density, nb::arg("kernel"), nb::arg("n_ngb"), nb::arg("tol"), nb::arg("max_iter"),
+        nb::arg("max_ngb"), nb::arg("periodic"), nb::arg("box").noconvert(), nb::arg("threads"),
+        nb::arg("begin").noconvert(), nb::arg("end").noconvert(), nb::arg("next").noconvert(),
+        nb::arg("lo").noconvert(), nb::arg("hi").noconvert(), nb::arg("tslot").noconvert(),
+        nb::arg("pos_s").noconvert(), nb::arg("vel_s").noconvert(), nb::arg("mass_s").noconvert(),
+        nb::arg("H_io").noconvert(), nb::arg("rho").noconvert(), nb::arg("omega").noconvert(),
+        nb::arg("divv").noconvert(), nb::arg("curlv").noconvert(), nb::arg("n_inside").noconvert(),
+        nb::arg("status").noconvert(),
+        "SPH density loop with the smoothing-length iteration (see sph.hpp); returns pair evaluations.");
+  m.def("sph_force", &sph_force, nb::arg("kernel"), nb::arg("alpha"), nb::arg("periodic"),
+        nb::arg("box").noconvert(), nb::arg("threads"), nb::arg("begin").noconvert(), nb::arg("end").noconvert(),
+        nb::arg("next").noconvert(), nb::arg("lo").noconvert(), nb::arg("hi").noconvert(),
+        nb::arg("hmax").noconvert(), nb::arg("tslot").noconvert(), nb::arg("pos_s").noconvert(),
+        nb::arg("vel_s").noconvert(), nb::arg("mass_s").noconvert(), nb::arg("H_s").noconvert(),
+        nb::arg("rho_s").noconvert(), nb::arg("A_s").noconvert(), nb::arg("c_s").noconvert(),
+        nb::arg("bal_s").noconvert(), nb::arg("acc").noconvert(), nb::arg("dudt").noconvert(),
+        nb::arg("vsig").noconvert(),
+        "SPH force loop: grad-h pressure force, viscosity, du/dt, signal velocity; returns pair evaluations.");
+  m.def("sph_predict", &sph_predict, nb::arg("eos"), nb::arg("gamma"), nb::arg("c_iso"), nb::arg("periodic"),
+        nb::arg("box").noconvert(), nb::arg("threads"), nb::arg("order").noconvert(), nb::arg("t"),
+        nb::arg("t0").noconvert(), nb::arg("x0").noconvert(), nb::arg("v0").noconvert(), nb::arg("a").noconvert(),
+        nb::arg("u0").noconvert(), nb::arg("dudt").noconvert(), nb::arg("H0").noconvert(),
+        nb::arg("rho0").noconvert(), nb::arg("divv").noconvert(), nb::arg("omega").noconvert(),
+        nb::arg("bal").noconvert(), nb::arg("pos_s").noconvert(), nb::arg("vel_s").noconvert(),
+        nb::arg("u_s").noconvert(), nb::arg("H_s").noconvert(), nb::arg("rho_s").noconvert(),
+        nb::arg("A_s").noconvert(), nb::arg("c_s").noconvert(), nb::arg("bal_s").noconvert(),
+        "Predict all particles to t into slot order; returns the first particle with bad u, or -1.");
+  m.def("sph_node_hmax", &sph_node_hmax, nb::arg("begin").noconvert(), nb::arg("end").noconvert(),
+        nb::arg("next").noconvert(), nb::arg("H_s").noconvert(), nb::arg("hmax").noconvert(), nb::arg("threads"),
+        "Per-node maximum support radius (writes hmax).");
+  m.def("sph_limiter_scatter", &sph_limiter_scatter, nb::arg("periodic"), nb::arg("box").noconvert(),
+        nb::arg("threads"), nb::arg("begin").noconvert(), nb::arg("end").noconvert(), nb::arg("next").noconvert(),
+        nb::arg("lo").noconvert(), nb::arg("hi").noconvert(), nb::arg("tslot").noconvert(),
+        nb::arg("level").noconvert(), nb::arg("pos_s").noconvert(), nb::arg("H_s").noconvert(),
+        nb::arg("maxlev_s").noconvert(),
+        "Saitoh-Makino limiter: max level of the targets whose kernel holds each slot (writes maxlev_s).");
+  m.def("sph_kernel_eval", &sph_kernel_eval, nb::arg("kernel"), nb::arg("r").noconvert(), nb::arg("H"),
+        nb::arg("w").noconvert(), nb::arg("dwdr").noconvert(), nb::arg("dwdH").noconvert(),
+        "SPH kernel W, dW/dr, dW/dH at radii r for support H (writes w, dwdr, dwdH).");
   m.def("max_threads", &max_threads, "OpenMP's default thread count (1 without OpenMP).");
 }

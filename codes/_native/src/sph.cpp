@@ -1,0 +1,419 @@
+// SPH loops (see include/codes/sph.hpp). NumPy twins: codes/hydro/density.py.
+#include "codes/sph.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#if defined(CODES_HAVE_OPENMP)
+#include <omp.h>
+#endif
+
+namespace sph {
+namespace {
+
+constexpr double pi = 3.14159265358979323846;
+
+int n_threads(int threads) {
+#if defined(CODES_HAVE_OPENMP)
+  return threads > 0 ? threads : omp_get_max_threads();
+#else
+  (void)threads;
+  return 1;
+#endif
+}
+
+// 3D normalisation sigma of W = sigma / H^3 w(r/H) (Dehnen & Aly 2012, Table 1).
+inline double sigma(Kernel k) {
+  switch (k) {
+    case Kernel::cubic: return 8.0 / pi;
+    case Kernel::wendland_c2: return 21.0 / (2.0 * pi);
+    default: return 495.0 / (32.0 * pi);
+  }
+}
+
+// w(q) and w'(q) on 0 <= q < 1 (callers ensure q < 1).
+inline void shape(Kernel k, double q, double& w, double& dw) {
+  switch (k) {
+    case Kernel::cubic:  // M4 spline, support 2h = H
+      if (q < 0.5) {
+        w = 1.0 - 6.0 * q * q + 6.0 * q * q * q;
+        dw = -12.0 * q + 18.0 * q * q;
+      } else {
+        const double t = 1.0 - q;
+        w = 2.0 * t * t * t;
+        dw = -6.0 * t * t;
+      }
+      return;
+    case Kernel::wendland_c2: {  // (1-q)^4 (1+4q)
+      const double t = 1.0 - q, t3 = t * t * t;
+      w = t3 * t * (1.0 + 4.0 * q);
+      dw = -20.0 * q * t3;
+      return;
+    }
+    default: {  // Wendland C4: (1-q)^6 (1 + 6q + 35/3 q^2)
+      const double t = 1.0 - q, t2 = t * t, t5 = t2 * t2 * t;
+      w = t5 * t * (1.0 + 6.0 * q + 35.0 / 3.0 * q * q);
+      dw = -56.0 / 3.0 * q * t5 * (1.0 + 5.0 * q);
+      return;
+    }
+  }
+}
+
+// dW/dr at separation r for support H (0 for r >= H).
+inline double dWdr(Kernel k, double r, double H) {
+  if (r >= H) return 0.0;
+  double w, dw;
+  shape(k, r / H, w, dw);
+  const double Hinv = 1.0 / H;
+  return sigma(k) * dw * Hinv * Hinv * Hinv * Hinv;
+}
+
+inline double wrap_delta(double d, const Box& b, int k) {
+  if (!b.periodic) return d;
+  const double L = b.L[k];
+  if (d > 0.5 * L) return d - L;
+  if (d < -0.5 * L) return d + L;
+  return d;
+}
+
+// Squared distance from x to the node's bounding box (minimum image).
+inline double box_dist2(const TreeView& t, std::int64_t node, const double* x, const Box& b) {
+  double d2 = 0;
+  for (int k = 0; k < 3; ++k) {
+    const double lo = t.lo[3 * node + k], hi = t.hi[3 * node + k];
+    const double c = 0.5 * (lo + hi), hw = 0.5 * (hi - lo);
+    double d = std::fabs(x[k] - c);
+    if (b.periodic && d > 0.5 * b.L[k]) d = b.L[k] - d;
+    d -= hw;
+    if (d > 0) d2 += d * d;
+  }
+  return d2;
+}
+
+struct Ngb {
+  std::int64_t j;
+  double dx, dy, dz, r2;
+};
+
+// Gather every slot within radius R of x (strictly r < R) into out.
+void gather(const TreeView& t, const Box& b, const double* pos_s, const double* x, double R,
+            std::vector<Ngb>& out) {
+  out.clear();
+  const double R2 = R * R;
+  std::int64_t node = 0;
+  while (node < t.n_nodes) {
+    if (box_dist2(t, node, x, b) >= R2) {
+      node = t.next[node];
+      continue;
+    }
+    if (t.next[node] == node + 1) {
+      for (std::int64_t j = t.begin[node]; j < t.end[node]; ++j) {
+        const double dx = wrap_delta(x[0] - pos_s[3 * j], b, 0);
+        const double dy = wrap_delta(x[1] - pos_s[3 * j + 1], b, 1);
+        const double dz = wrap_delta(x[2] - pos_s[3 * j + 2], b, 2);
+        const double r2 = dx * dx + dy * dy + dz * dz;
+        if (r2 < R2) out.push_back({j, dx, dy, dz, r2});
+      }
+    }
+    ++node;  // after a leaf next[node] == node + 1; after opening, the first child
+  }
+}
+
+}  // namespace
+
+void kernel_eval(Kernel k, std::int64_t n, const double* r, double H, double* w, double* dwdr,
+                 double* dwdH) {
+  const double s = sigma(k), Hinv = 1.0 / H, H3 = Hinv * Hinv * Hinv, H4 = H3 * Hinv;
+  for (std::int64_t i = 0; i < n; ++i) {
+    const double q = r[i] * Hinv;
+    if (q >= 1.0) {
+      w[i] = dwdr[i] = dwdH[i] = 0.0;
+      continue;
+    }
+    double ww, dw;
+    shape(k, q, ww, dw);
+    w[i] = s * ww * H3;
+    dwdr[i] = s * dw * H4;
+    dwdH[i] = -s * H4 * (3.0 * ww + q * dw);  // d/dH of sigma H^-3 w(r/H)
+  }
+}
+
+std::int64_t density(const DensityParams& p, const TreeView& tree, std::int64_t m,
+                     const std::int64_t* tslot, const double* pos_s, const double* vel_s,
+                     const double* mass_s, double* H_io, double* rho_out, double* omega_out,
+                     double* divv_out, double* curl_out, std::int64_t* n_inside, int* status) {
+  const double s = sigma(p.kernel);
+  const double four_pi_3 = 4.0 * pi / 3.0;
+  double Lmin = 0;
+  if (p.box.periodic) Lmin = std::min({p.box.L[0], p.box.L[1], p.box.L[2]});
+  std::int64_t pairs = 0;
+#if defined(CODES_HAVE_OPENMP)
+#pragma omp parallel num_threads(n_threads(p.threads)) reduction(+ : pairs)
+#endif
+  {
+    std::vector<Ngb> list;
+    list.reserve(256);
+#if defined(CODES_HAVE_OPENMP)
+#pragma omp for schedule(dynamic, 16)
+#endif
+    for (std::int64_t t = 0; t < m; ++t) {
+      const std::int64_t i = tslot[t];
+      const double* x = pos_s + 3 * i;
+      const double mi = mass_s[i];
+      const double target = p.n_ngb * mi;
+      double H = H_io[t];
+      double R = 1.25 * H;  // gather radius: room for H to grow without a new walk
+      if (p.box.periodic) R = std::min(R, 0.5 * Lmin);
+      gather(tree, p.box, pos_s, x, R, list);
+      double lo = 0, hi = HUGE_VAL;
+      double rho = 0, drho = 0;
+      std::int64_t count = 0;
+      int st = status_no_convergence;
+      for (int it = 0; it < p.max_iter; ++it) {
+        // rho(H) and d rho / dH over the gathered list (self included at r = 0).
+        const double Hinv = 1.0 / H, H3 = Hinv * Hinv * Hinv, H4 = H3 * Hinv, H2 = H * H;
+        rho = 0;
+        drho = 0;
+        count = 0;
+        for (const Ngb& n : list) {
+          if (n.r2 >= H2) continue;
+          const double q = std::sqrt(n.r2) * Hinv;
+          double w, dw;
+          shape(p.kernel, q, w, dw);
+          const double mj = mass_s[n.j];
+          rho += mj * w;
+          drho -= mj * (3.0 * w + q * dw);
+          ++count;
+        }
+        pairs += static_cast<std::int64_t>(list.size());
+        rho *= s * H3;
+        drho *= s * H4;
+        const double f = four_pi_3 * H * H2 * rho - target;
+        if (std::fabs(f) <= p.tol * target) {
+          st = status_ok;
+          break;
+        }
+        if (f < 0) lo = H; else hi = H;
+        const double df = 4.0 * pi * H2 * rho + four_pi_3 * H * H2 * drho;
+        double Hn = (df > 0) ? H - f / df : -1.0;
+        if (!(Hn > lo && Hn < hi) || !(Hn > 0.5 * H && Hn < 2.0 * H))
+          Hn = std::isfinite(hi) ? 0.5 * (lo + hi) : 2.0 * H;  // bisection / expansion
+        if (std::isfinite(hi) && (hi - lo) <= 1e-14 * hi) {  // bracket closed on a jump of n(H)
+          st = status_ok;
+          break;
+        }
+        if (p.box.periodic && Hn >= 0.5 * Lmin) {
+          st = status_h_too_large;
+          H = Hn;
+          break;
+        }
+        if (Hn > R) {
+          R = 1.25 * Hn;
+          if (p.box.periodic) R = std::min(R, 0.5 * Lmin);
+          gather(tree, p.box, pos_s, x, R, list);
+        }
+        H = Hn;
+      }
+      if (st == status_ok && count > p.max_ngb) st = status_too_many_neighbours;
+      // omega, div v, curl v at the converged H.
+      const double Hinv = 1.0 / H, H4 = Hinv * Hinv * Hinv * Hinv, H2 = H * H;
+      double dv = 0, cx = 0, cy = 0, cz = 0;
+      const double* vi = vel_s + 3 * i;
+      for (const Ngb& n : list) {
+        if (n.r2 >= H2 || n.j == i) continue;
+        const double r = std::sqrt(n.r2);
+        double w, dw;
+        shape(p.kernel, r * Hinv, w, dw);
+        const double g = mass_s[n.j] * s * dw * H4 / r;  // m_j dW/dr / r
+        const double vx = vi[0] - vel_s[3 * n.j], vy = vi[1] - vel_s[3 * n.j + 1],
+                     vz = vi[2] - vel_s[3 * n.j + 2];
+        dv += g * (vx * n.dx + vy * n.dy + vz * n.dz);
+        cx += g * (vy * n.dz - vz * n.dy);
+        cy += g * (vz * n.dx - vx * n.dz);
+        cz += g * (vx * n.dy - vy * n.dx);
+      }
+      const double omega = 1.0 + H / (3.0 * rho) * drho;
+      H_io[t] = H;
+      rho_out[t] = rho;
+      omega_out[t] = omega;
+      divv_out[t] = -dv / (omega * rho);
+      curl_out[t] = std::sqrt(cx * cx + cy * cy + cz * cz) / (omega * rho);
+      n_inside[t] = count;
+      status[t] = st;
+    }
+  }
+  return pairs;
+}
+
+std::int64_t force(const ForceParams& p, const TreeView& tree, std::int64_t m,
+                   const std::int64_t* tslot, const double* pos_s, const double* vel_s,
+                   const double* mass_s, const double* H_s, const double* rho_s,
+                   const double* A_s, const double* c_s, const double* bal_s, double* acc,
+                   double* dudt, double* vsig) {
+  const Box& b = p.box;
+  std::int64_t pairs = 0;
+#if defined(CODES_HAVE_OPENMP)
+#pragma omp parallel for schedule(dynamic, 16) num_threads(n_threads(p.threads)) reduction(+ : pairs)
+#endif
+  for (std::int64_t t = 0; t < m; ++t) {
+    const std::int64_t i = tslot[t];
+    const double* x = pos_s + 3 * i;
+    const double* vi = vel_s + 3 * i;
+    const double Hi = H_s[i], Ai = A_s[i], ci = c_s[i], rhoi = rho_s[i], bi = bal_s[i];
+    double ax = 0, ay = 0, az = 0, du = 0, vs = 2.0 * ci;
+    std::int64_t node = 0;
+    while (node < tree.n_nodes) {
+      const double R = std::max(Hi, tree.hmax[node]);
+      if (box_dist2(tree, node, x, b) >= R * R) {
+        node = tree.next[node];
+        continue;
+      }
+      if (tree.next[node] != node + 1) {
+        ++node;
+        continue;
+      }
+      for (std::int64_t j = tree.begin[node]; j < tree.end[node]; ++j) {
+        if (j == i) continue;
+        const double dx = wrap_delta(x[0] - pos_s[3 * j], b, 0);
+        const double dy = wrap_delta(x[1] - pos_s[3 * j + 1], b, 1);
+        const double dz = wrap_delta(x[2] - pos_s[3 * j + 2], b, 2);
+        const double r2 = dx * dx + dy * dy + dz * dz;
+        const double Hj = H_s[j];
+        if (r2 >= Hi * Hi && r2 >= Hj * Hj) continue;
+        ++pairs;
+        const double r = std::sqrt(r2);
+        if (r == 0.0) continue;  // coincident pair: no direction, no force (W' = 0 at r = 0)
+        const double rinv = 1.0 / r;
+        const double Fi = dWdr(p.kernel, r, Hi), Fj = dWdr(p.kernel, r, Hj);
+        const double vx = vi[0] - vel_s[3 * j], vy = vi[1] - vel_s[3 * j + 1],
+                     vz = vi[2] - vel_s[3 * j + 2];
+        const double w = (vx * dx + vy * dy + vz * dz) * rinv;  // v_ij . r_ij / r
+        const double mj = mass_s[j];
+        // grad-h pressure term: -m_j (A_i F_i + A_j F_j) r_hat (SH02 eq. 7)
+        double fr = -mj * (Ai * Fi + A_s[j] * Fj);
+        // du_i/dt = A_i sum_j m_j v_ij . r_hat F_i (Price 2012 eq. 40 with omega)
+        du += mj * Ai * Fi * w;
+        const double cj = c_s[j];
+        double sig = ci + cj;
+        if (w < 0) {
+          sig -= 3.0 * w;  // Monaghan 1997 signal velocity
+          // Pi_ij = -alpha/2 v_sig w / rho_bar, Balsara-limited (Springel 2005 eq. 14)
+          const double Pi = -p.alpha * 0.5 * sig * w / (0.5 * (rhoi + rho_s[j])) * 0.5 * (bi + bal_s[j]);
+          const double Fbar = 0.5 * (Fi + Fj);
+          fr -= mj * Pi * Fbar;
+          du += 0.5 * mj * Pi * Fbar * w;
+        }
+        if (sig > vs) vs = sig;
+        ax += fr * dx * rinv;
+        ay += fr * dy * rinv;
+        az += fr * dz * rinv;
+      }
+      node = tree.next[node];
+    }
+    acc[3 * t] = ax;
+    acc[3 * t + 1] = ay;
+    acc[3 * t + 2] = az;
+    dudt[t] = du;
+    vsig[t] = vs;
+  }
+  return pairs;
+}
+
+std::int64_t predict(const PredictParams& p, std::int64_t n, const std::int64_t* order, double t,
+                     const double* t0, const double* x0, const double* v0, const double* a,
+                     const double* u0, const double* dudt, const double* H0, const double* rho0,
+                     const double* divv, const double* omega, const double* bal, double* pos_s,
+                     double* vel_s, double* u_s, double* H_s, double* rho_s, double* A_s,
+                     double* c_s, double* bal_s) {
+  std::int64_t bad = n;
+  const double gm1 = p.gamma - 1.0;
+#if defined(CODES_HAVE_OPENMP)
+#pragma omp parallel for schedule(static) num_threads(n_threads(p.threads)) reduction(min : bad)
+#endif
+  for (std::int64_t k = 0; k < n; ++k) {
+    const std::int64_t j = order[k];
+    const double d = t - t0[j];
+    for (int c = 0; c < 3; ++c) {
+      double x = x0[3 * j + c] + d * (v0[3 * j + c] + 0.5 * d * a[3 * j + c]);
+      if (p.box.periodic) {
+        const double L = p.box.L[c];
+        if (x >= L) x -= L * std::floor(x / L);
+        else if (x < 0) x -= L * std::floor(x / L);
+        if (x >= L) x = 0.0;  // x = -tiny wraps to L in floating point
+      }
+      pos_s[3 * k + c] = x;
+      vel_s[3 * k + c] = v0[3 * j + c] + d * a[3 * j + c];
+    }
+    const double dv = d * divv[j];
+    const double rho = rho0[j] * std::exp(-dv);
+    double u = u0[j], P, cs;
+    if (p.eos == Eos::ideal) {
+      u += d * dudt[j];
+      P = gm1 * rho * u;
+      cs = std::sqrt(p.gamma * gm1 * std::max(u, 0.0));
+    } else {
+      P = p.c_iso * p.c_iso * rho;
+      cs = p.c_iso;
+    }
+    if (!(u >= 0.0) || !std::isfinite(u)) bad = std::min(bad, j);
+    u_s[k] = u;
+    H_s[k] = H0[j] * std::exp(dv / 3.0);
+    rho_s[k] = rho;
+    A_s[k] = P / (omega[j] * rho * rho);
+    c_s[k] = cs;
+    bal_s[k] = bal[j];
+  }
+  return bad == n ? -1 : bad;
+}
+
+void node_hmax(std::int64_t n_nodes, const std::int64_t* begin, const std::int64_t* end,
+               const std::int64_t* next, const double* H_s, double* hmax, int threads) {
+#if defined(CODES_HAVE_OPENMP)
+#pragma omp parallel for schedule(static) num_threads(n_threads(threads))
+#endif
+  for (std::int64_t i = 0; i < n_nodes; ++i) {
+    if (next[i] != i + 1) continue;
+    double h = 0;
+    for (std::int64_t k = begin[i]; k < end[i]; ++k) h = std::max(h, H_s[k]);
+    hmax[i] = h;
+  }
+  for (std::int64_t i = n_nodes - 1; i >= 0; --i) {
+    if (next[i] == i + 1) continue;
+    double h = 0;
+    for (std::int64_t c = i + 1; c < next[i]; c = next[c]) h = std::max(h, hmax[c]);
+    hmax[i] = h;
+  }
+}
+
+std::int64_t limiter_scatter(const Box& box, const TreeView& tree, std::int64_t m,
+                             const std::int64_t* tslot, const std::int64_t* level,
+                             const double* pos_s, const double* H_s, std::int64_t* maxlev_s,
+                             int threads) {
+  std::int64_t pairs = 0;
+#if defined(CODES_HAVE_OPENMP)
+#pragma omp parallel num_threads(n_threads(threads)) reduction(+ : pairs)
+#endif
+  {
+    std::vector<Ngb> list;
+#if defined(CODES_HAVE_OPENMP)
+#pragma omp for schedule(dynamic, 16)
+#endif
+    for (std::int64_t t = 0; t < m; ++t) {
+      const std::int64_t i = tslot[t];
+      gather(tree, box, pos_s, pos_s + 3 * i, H_s[i], list);
+      pairs += static_cast<std::int64_t>(list.size());
+      const std::int64_t L = level[t];
+      for (const Ngb& n : list) {
+        std::int64_t cur = __atomic_load_n(&maxlev_s[n.j], __ATOMIC_RELAXED);
+        while (cur < L &&
+               !__atomic_compare_exchange_n(&maxlev_s[n.j], &cur, L, true, __ATOMIC_RELAXED,
+                                            __ATOMIC_RELAXED)) {
+        }
+      }
+    }
+  }
+  return pairs;
+}
+
+}  // namespace sph
