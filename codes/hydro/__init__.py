@@ -1,0 +1,20 @@
+"""Hydro codes: SPH (block time steps, limiter, prompt response), its kernels, EOS and NumPy twins."""
+
+from .density import density_numpy, force_numpy, limiter_numpy
+from .eos import IdealGas, Isothermal
+from .kernels import DEFAULT_NEIGHBOURS, KERNELS, kernel, kernel_native
+from .sph import SPH, SPHCounters
+
+__all__ = [
+    "SPH",
+    "SPHCounters",
+    "KERNELS",
+    "DEFAULT_NEIGHBOURS",
+    "kernel",
+    "kernel_native",
+    "IdealGas",
+    "Isothermal",
+    "density_numpy",
+    "force_numpy",
+    "limiter_numpy",
+]

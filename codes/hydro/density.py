@@ -1,0 +1,101 @@
+"""NumPy twins of the SPH loops (brute force over all pairs; small N only).
+
+Same equations as codes/_native/src/sph.cpp (docs/sph.md):
+
+* density: rho_i = sum_j m_j W(r_ij, H_i) with H_i such that
+  (4 pi / 3) H_i^3 rho_i = n_ngb m_i (Springel & Hernquist 2002 eq. 6),
+  omega_i = 1 + H_i / (3 rho_i) d rho_i / dH_i (their eq. 8),
+  div v_i = -1 / (omega_i rho_i) sum_j m_j v_ij . grad_i W_ij(H_i) and |curl v_i| likewise;
+* force: a_i = -sum_j m_j [A_i grad W_ij(H_i) + A_j grad W_ij(H_j) + Pi_ij grad Wbar_ij],
+  du_i/dt = A_i sum_j m_j v_ij . grad W_ij(H_i) + 1/2 sum_j m_j Pi_ij v_ij . grad Wbar_ij,
+  A = P / (omega rho^2), Pi_ij = -alpha/2 v_sig w_ij / rho_bar * (B_i + B_j)/2 for
+  w_ij = v_ij . r_hat_ij < 0 (Monaghan 1997; Springel 2005 eq. 14), v_sig = c_i + c_j - 3 w_ij.
+
+The density twin iterates H for all particles at once by bisection on
+log H (robust, slow); both converge to the same root to the tolerance.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .kernels import kernel
+
+__all__ = ["pair_separations", "density_numpy", "force_numpy", "limiter_numpy"]
+
+
+def pair_separations(pos, box=None):
+    """dx[i, j] = x_i - x_j (minimum image when ``box`` (3,) is given) and r[i, j]."""
+    pos = np.asarray(pos, dtype=np.float64)
+    d = pos[:, None, :] - pos[None, :, :]
+    if box is not None:
+        L = np.asarray(box, dtype=np.float64)
+        d = d - L * np.round(d / L)
+    return d, np.sqrt(np.einsum("ijk,ijk->ij", d, d))
+
+
+def _rho(name, r, mass, H):
+    W, _, dWdH = kernel(name, r, H[:, None])
+    return W @ mass, dWdH @ mass
+
+
+def density_numpy(pos, vel, mass, H_guess, kernel_name="cubic", n_ngb=58.0, box=None, tol=1e-10, max_iter=200):
+    """(H, rho, omega, divv, curlv, n_inside) of every particle by brute force."""
+    d, r = pair_separations(pos, box)
+    mass = np.asarray(mass, dtype=np.float64)
+    target = n_ngb * mass
+    lo = np.asarray(H_guess, dtype=np.float64) / 8.0
+    hi = np.asarray(H_guess, dtype=np.float64) * 8.0
+    for _ in range(max_iter):  # bisection in log H on n(H) = 4pi/3 H^3 rho(H) - n_ngb m (monotonic)
+        mid = np.sqrt(lo * hi)
+        rho, _ = _rho(kernel_name, r, mass, mid)
+        f = 4.0 * np.pi / 3.0 * mid**3 * rho - target
+        lo = np.where(f < 0, mid, lo)
+        hi = np.where(f < 0, hi, mid)
+        if np.all(hi / lo - 1.0 < tol):
+            break
+    H = np.sqrt(lo * hi)
+    rho, drho = _rho(kernel_name, r, mass, H)
+    omega = 1.0 + H / (3.0 * rho) * drho
+    _, dWdr, _ = kernel(kernel_name, r, H[:, None])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        g = np.where(r > 0, mass[None, :] * dWdr / r, 0.0)  # m_j W'(r) / r
+    v = np.asarray(vel, dtype=np.float64)
+    vij = v[:, None, :] - v[None, :, :]
+    divv = -np.einsum("ij,ijk,ijk->i", g, vij, d) / (omega * rho)
+    curl = np.einsum("ij,ijk->ik", g, np.cross(vij, d)) / (omega * rho)[:, None]
+    n_inside = (r < H[:, None]).sum(axis=1)
+    return H, rho, omega, divv, np.linalg.norm(curl, axis=1), n_inside
+
+
+def force_numpy(pos, vel, mass, H, rho, A, c, bal, kernel_name="cubic", alpha=1.0, box=None):
+    """(acc (N,3), dudt, vsig) of every particle by brute force."""
+    d, r = pair_separations(pos, box)
+    mass = np.asarray(mass, dtype=np.float64)
+    _, Fi, _ = kernel(kernel_name, r, np.asarray(H)[:, None])
+    _, Fj, _ = kernel(kernel_name, r, np.asarray(H)[None, :])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rhat = np.where(r[..., None] > 0, d / r[..., None], 0.0)
+    v = np.asarray(vel, dtype=np.float64)
+    w = np.einsum("ijk,ijk->ij", v[:, None, :] - v[None, :, :], rhat)
+    sig = c[:, None] + c[None, :] - 3.0 * np.minimum(w, 0.0)
+    Pi = np.where(w < 0, -alpha * 0.5 * sig * w / (0.5 * (rho[:, None] + rho[None, :]))
+                  * 0.5 * (bal[:, None] + bal[None, :]), 0.0)
+    Fbar = 0.5 * (Fi + Fj)
+    m = mass[None, :]
+    fr = -m * (A[:, None] * Fi + A[None, :] * Fj) - m * Pi * Fbar
+    acc = np.einsum("ij,ijk->ik", fr, rhat)
+    dudt = (m * A[:, None] * Fi * w).sum(axis=1) + 0.5 * (m * Pi * Fbar * w).sum(axis=1)
+    near = (r < np.maximum(H[:, None], H[None, :])) & (r > 0)
+    vsig = np.maximum(2.0 * c, np.where(near, sig, 0.0).max(axis=1))
+    return acc, dudt, vsig
+
+
+def limiter_numpy(pos, H, targets, levels, box=None):
+    """For every particle the highest level among ``targets`` whose kernel (r < H_target) holds it, or -1."""
+    _, r = pair_separations(pos, box)
+    out = np.full(len(H), -1, dtype=np.int64)
+    for t, k in zip(np.asarray(targets), np.asarray(levels)):
+        inside = r[t] < H[t]
+        out[inside] = np.maximum(out[inside], k)
+    return out

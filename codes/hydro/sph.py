@@ -1,0 +1,684 @@
+"""SPH: the hydro code FAST runs as its inner integrator (docs/sph.md).
+
+Hydro forces only (no gravity term anywhere), on individual block time steps
+of the shared integer timeline:
+
+* density with adaptive smoothing lengths, (4 pi / 3) H^3 rho = n_ngb m
+  (Springel & Hernquist 2002), Newton-Raphson with bisection fallback;
+* the grad-h density-energy equations of motion (SH02 eq. 7 written for u,
+  Price 2012 eqs. 39-40), which conserve energy to the integrator's accuracy;
+* signal-velocity artificial viscosity (Monaghan 1997; Springel 2005 eq. 14)
+  with the Balsara (1995) switch;
+* cubic spline, Wendland C2 and C4 kernels (Dehnen & Aly 2012), support H = 2h;
+* ideal-gas or isothermal EOS; open or periodic boundaries;
+* KDK block steps dt = C_CFL 2h / v_sig, v_sig = max_j (c_i + c_j - 3 w_ij),
+  per-particle ceilings from outside, growth by one level on aligned ticks;
+* the Saitoh & Makino (2009) limiter (a neighbour's step at most 4x the
+  active particle's: longer ones are woken at the next allowed tick) and the
+  prompt response to injected energy (Durier & Dalla Vecchia 2012).
+
+The heavy loops are C++ (codes/_native/src/sph.cpp) on the shared octree; the
+per-step bookkeeping is vectorised NumPy on the active particles plus one
+fused O(N) predictor pass and an O(N) refresh of the tree's node boxes.
+"""
+
+from __future__ import annotations
+
+import time as _time
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from .._native import _core
+from ..errors import ParameterError, ParticleError, StateError, TimeError
+from ..interface import HydroCode, Parameter, non_negative, non_negative_int, positive
+from ..particles import Particles
+from ..registry import register
+from ..units import SPEED, TIME
+from . import timestep as ts
+from .eos import EOS_NAMES, IdealGas, Isothermal
+from .kernels import DEFAULT_NEIGHBOURS, KERNELS, kernel_code
+
+__all__ = ["SPH", "SPHCounters"]
+
+LEAF_SIZE = 16  # particles per tree leaf: walks touch ~n_ngb / 16 leaves
+GATHER_FIELDS = ("position", "velocity", "u", "h", "rho")
+
+
+@dataclass
+class SPHCounters:
+    """Work and time of one SPH code since it was made (read after any call)."""
+
+    steps: int = 0  # block steps (distinct step-end times)
+    particle_steps: int = 0  # particle updates (active particles summed over steps)
+    interactions: int = 0  # pair evaluations in density + force + limiter walks
+    density_evaluations: int = 0  # particles whose density was computed
+    force_evaluations: int = 0
+    tree_builds: int = 0
+    tree_refreshes: int = 0
+    seconds_density: float = 0.0
+    seconds_force: float = 0.0
+    seconds_tree: float = 0.0  # builds + node box and h_max refreshes
+    seconds_predict: float = 0.0  # the O(N) predictor
+    seconds_limiter: float = 0.0
+    seconds_total: float = 0.0  # everything inside evolve / inject_energy
+
+    # fields the generic code counters have, for tools that read any code's counters
+    @property
+    def evaluations(self) -> int:
+        return self.force_evaluations
+
+    @property
+    def seconds_force_total(self) -> float:
+        return self.seconds_density + self.seconds_force
+
+    def as_dict(self) -> dict:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+def _check_box(v):
+    if v is None:
+        return None
+    try:
+        a = np.asarray(v, dtype=np.float64)
+    except (TypeError, ValueError):
+        return "must be None or three box lengths (code units)"
+    if a.shape != (3,) or not np.all(np.isfinite(a)) or np.any(a <= 0):
+        return "must be None (open boundaries) or three finite lengths > 0 (code units): the box is [0, L) per axis"
+    return None
+
+
+def _check_kernel_neighbours(v):
+    return None if v is None or (np.isfinite(v) and v > 1) else "must be None (the kernel's default) or > 1"
+
+
+def _int_range(lo, hi):
+    def check(v):
+        return None if isinstance(v, (int, np.integer)) and lo <= v <= hi else f"must be an integer in {lo}..{hi}"
+
+    return check
+
+
+@register
+class SPH(HydroCode):
+    """Smoothed particle hydrodynamics with individual block time steps (see module doc)."""
+
+    name = "sph"
+    declared_parameters = [
+        Parameter("timestep", None, "longest hydro step dt_max (level 0 of the block hierarchy)", dim=TIME,
+                  check=positive),
+        Parameter("max_level", 30, "deepest level: shortest step dt_max / 2**max_level", check=_int_range(1, 60)),
+        Parameter("kernel", "cubic", "smoothing kernel (support 2h)", choices=KERNELS),
+        Parameter("n_neighbours", None, "neighbour number (4 pi/3) (2h)^3 rho / m (None: the kernel's default)",
+                  check=_check_kernel_neighbours),
+        Parameter("h_tolerance", 1e-6, "relative tolerance of the smoothing-length iteration", check=positive),
+        Parameter("max_neighbours", 4096, "more particles than this inside one kernel is an error",
+                  check=_int_range(2, 10**7)),
+        Parameter("eos", "ideal", "equation of state", choices=EOS_NAMES),
+        Parameter("gamma", 5.0 / 3.0, "adiabatic index of the ideal gas", check=lambda v: None if v > 1 else "must be > 1"),
+        Parameter("sound_speed", None, "sound speed of the isothermal EOS", dim=SPEED, check=positive),
+        Parameter("alpha", 1.0, "artificial viscosity strength (Monaghan 1997)", check=non_negative),
+        Parameter("balsara", True, "Balsara (1995) switch on the viscosity",
+                  check=lambda v: None if isinstance(v, bool) else "must be True or False"),
+        Parameter("cfl", 0.3, "Courant factor C_CFL in dt = C_CFL 2h / v_sig", check=positive),
+        Parameter("limiter", True, "Saitoh & Makino (2009) time-step limiter",
+                  check=lambda v: None if isinstance(v, bool) else "must be True or False"),
+        Parameter("limiter_levels", 2, "limiter: a neighbour may be at most this many levels longer (2: factor 4)",
+                  check=_int_range(1, 10)),
+        Parameter("prompt_response", True, "end a heated particle's step at once (Durier & Dalla Vecchia 2012)",
+                  check=lambda v: None if isinstance(v, bool) else "must be True or False"),
+        Parameter("box", None, "periodic box lengths (3,) in code units, box [0, L); None: open boundaries",
+                  check=_check_box),
+        Parameter("threads", 0, "OpenMP threads (0: OpenMP's default)", check=non_negative_int),
+    ]
+
+    def __init__(self, converter=None, **parameters):
+        super().__init__(converter, **parameters)
+        self.counters = SPHCounters()
+        self.particles = Particles(0, converter=converter, fields=("u", "h", "rho"))
+        self.particles._listener = self
+        self._t = 0.0
+        self._dirty = True  # internal state must be (re)built from the particle set
+        self._ceiling = np.zeros(0)
+        self.injected_energy = 0.0  # ledger: sum of m du handed to inject_energy (code units)
+
+    # ------------------------------------------------------------------ particles
+    def _add_particles(self, other):
+        self._check_running()
+        merged = Particles.concatenate([self.particles, other])
+        for f in ("u", "h", "rho"):
+            merged.add_field(f)
+        self._validate(merged.raw("mass"), merged.raw("position"), merged.raw("velocity"), merged.raw("u"),
+                       merged.raw("h"))
+        old = len(self.particles)
+        self.particles._data = merged._data
+        self.particles._n = merged._n
+        self._ceiling = np.concatenate([self._ceiling, np.full(len(merged) - old, np.inf)])
+        self._dirty = True
+        return self.particles[old:]
+
+    def _validate(self, mass, pos, vel, u, h):
+        """Refuse what the code cannot integrate, naming the field, the particle and the fix."""
+        name = self.name
+        for field, arr in (("position", pos), ("velocity", vel), ("mass", mass), ("u", u), ("h", h)):
+            bad = ~np.isfinite(arr)
+            if bad.any():
+                i = int(np.argwhere(bad)[0][0])
+                raise ParticleError(f"{name}: particle {i} has a non-finite {field}; every {field} must be finite")
+        if mass.size and mass.min() <= 0:
+            i = int(np.argmin(mass))
+            raise ParticleError(f"{name}: particle {i} has mass {mass[i]}; gas particles need mass > 0")
+        if u.size and u.min() < 0:
+            i = int(np.argmin(u))
+            raise ParticleError(f"{name}: particle {i} has u = {u[i]}; specific internal energy must be >= 0")
+        if h.size and h.min() <= 0:
+            i = int(np.argmin(h))
+            raise ParticleError(
+                f"{name}: particle {i} has h = {h[i]}; set particles.h > 0 as an initial guess of the smoothing "
+                "length (the code iterates it; e.g. h = 0.6 (n_neighbours m / rho)^(1/3) / 1.6, or use codes.ic.lattice)"
+            )
+        box = self.parameters.box
+        if box is not None and len(pos):
+            L = np.asarray(box, dtype=np.float64)
+            out = (pos < 0) | (pos >= L)
+            if out.any():
+                i, k = (int(v) for v in np.argwhere(out)[0])
+                raise ParticleError(
+                    f"{name}: particle {i} has position[{k}] = {pos[i, k]} outside the periodic box [0, {L[k]}); "
+                    "wrap positions into the box first (np.mod(x, box))"
+                )
+        if len(pos) > 1 and np.ptp(pos, axis=0).max() == 0.0:
+            raise ParticleError(
+                f"{name}: all {len(pos)} particles are at the same position; SPH needs particles spread in space "
+                "(no smoothing length can enclose n_neighbours of them)"
+            )
+
+    def _particles_modified(self, name: str) -> None:
+        self._dirty = True
+
+    # ------------------------------------------------------------------ array layer
+    @property
+    def time(self) -> float:
+        return self._t
+
+    def _readonly(self, name):
+        v = self.particles.raw(name).view()
+        v.flags.writeable = False
+        return v
+
+    @property
+    def positions(self) -> np.ndarray:
+        """Positions of all gas at model_time (predicted for particles mid-step), read-only."""
+        return self._readonly("position")
+
+    def predicted_positions(self) -> np.ndarray:
+        """A copy of the positions of all particles at ``model_time`` (what a gravity tree needs)."""
+        return self.particles.raw("position").copy()
+
+    @property
+    def velocities(self) -> np.ndarray:
+        """Velocities at model_time (predicted for particles mid-step), read-only."""
+        return self._readonly("velocity")
+
+    @property
+    def masses(self) -> np.ndarray:
+        return self._readonly("mass")
+
+    @property
+    def levels(self) -> np.ndarray:
+        """Hydro step level of each particle (step = timestep / 2**level); a copy."""
+        self._ensure_state()
+        return self._level.copy()
+
+    @property
+    def steps(self) -> np.ndarray:
+        """Current hydro step length of each particle (code units); a copy."""
+        self._ensure_state()
+        return (self._t1 - self._t0) * self._tick
+
+    @property
+    def synchronised(self) -> np.ndarray:
+        """True where a particle's step starts at model_time (it may be kicked)."""
+        self._ensure_state()
+        return self._t0 == self._T
+
+    def kinetic(self) -> float:
+        v = self.particles.raw("velocity")
+        return 0.5 * float(np.dot(self.particles.raw("mass"), np.einsum("ij,ij->i", v, v)))
+
+    def thermal(self) -> float:
+        return float(np.dot(self.particles.raw("mass"), self.particles.raw("u")))
+
+    def _indices(self, indices, what: str) -> np.ndarray:
+        n = len(self.particles)
+        if indices is None:
+            return np.arange(n, dtype=np.int64)
+        idx = np.asarray(indices)
+        if idx.dtype.kind not in "iu" or idx.ndim != 1:
+            raise ParticleError(f"{self.name}.{what}: indices must be a 1-d integer array, got {idx.dtype} {idx.shape}")
+        idx = idx.astype(np.int64)
+        if idx.size and (idx.min() < 0 or idx.max() >= n):
+            raise ParticleError(f"{self.name}.{what}: index out of range 0..{n - 1}")
+        if len(np.unique(idx)) != len(idx):
+            raise ParticleError(f"{self.name}.{what}: indices must be unique")
+        return idx
+
+    def kick(self, indices, dv) -> None:
+        """Add ``dv`` (M, 3) to the velocities of synchronised particles (others: StateError)."""
+        self._check_running()
+        idx = self._indices(indices, "kick")
+        dv = np.asarray(dv, dtype=np.float64)
+        if dv.shape != (len(idx), 3):
+            raise ParticleError(f"{self.name}.kick: dv has shape {dv.shape}, expected ({len(idx)}, 3)")
+        if not np.isfinite(dv).all():
+            raise ParticleError(f"{self.name}.kick: dv must be finite")
+        if not self._dirty:
+            bad = idx[self._t0[idx] != self._T]
+            if bad.size:
+                raise StateError(
+                    f"{self.name}.kick: particle {int(bad[0])} (and {bad.size - 1} more) is mid-step at t = {self._t}; "
+                    "only particles synchronised at model_time may be kicked (see code.synchronised)"
+                )
+            self._v0[idx] += dv
+        self.particles.raw("velocity")[idx] += dv
+
+    def set_step_ceiling(self, indices, dt) -> None:
+        """Longest hydro step allowed for ``indices`` from now on (code units; np.inf: none).
+
+        A synchronised particle takes the shorter step at once; a particle
+        mid-step is woken at the next tick where the ceiling's step may start.
+        """
+        self._check_running()
+        idx = self._indices(indices, "set_step_ceiling")
+        dt = np.broadcast_to(np.asarray(dt, dtype=np.float64), idx.shape)
+        if np.isnan(dt).any() or (dt <= 0).any():
+            raise ParameterError(f"{self.name}.set_step_ceiling: dt must be > 0 (np.inf for no ceiling)")
+        self._ceiling[idx] = dt
+        if self._dirty:
+            return
+        k = self._check_levels(ts.level_for(dt, self.parameters.timestep), idx)
+        L = self.parameters.max_level
+        sync = self._t0[idx] == self._T
+        s_idx, s_k = idx[sync], k[sync]
+        deeper = s_k > self._level[s_idx]
+        s_idx, s_k = s_idx[deeper], s_k[deeper]
+        self._level[s_idx] = s_k
+        self._t1[s_idx] = self._T + ts.level_ticks(s_k, L)
+        self._wake(idx[~sync], k[~sync])
+
+    def inject_energy(self, indices, du) -> None:
+        """Add specific energy ``du`` to ``indices`` at model_time, with the prompt response.
+
+        With ``prompt_response`` a particle mid-step ends its step now (closing
+        kick with forces at now), gets du, has its forces and step recomputed
+        and wakes its neighbours through the limiter. ``injected_energy`` books
+        sum m du.
+        """
+        self._check_running()
+        idx = self._indices(indices, "inject_energy")
+        du = np.broadcast_to(np.asarray(du, dtype=np.float64), idx.shape)
+        if not np.isfinite(du).all():
+            raise ParticleError(f"{self.name}.inject_energy: du must be finite")
+        u_now = self.particles.raw("u")
+        bad = np.flatnonzero(u_now[idx] + du < 0)
+        if bad.size:
+            i = int(idx[bad[0]])
+            raise ParticleError(f"{self.name}.inject_energy: particle {i} would get u = {u_now[i] + du[bad[0]]} < 0")
+        dE = float(np.dot(self.particles.raw("mass")[idx], du))
+        if self._dirty:
+            u_now[idx] += du
+            self.injected_energy += dE
+            return
+        t_start = _time.perf_counter()
+        if self.parameters.prompt_response:
+            late = idx[self._t0[idx] != self._T]
+            if late.size:
+                self._advance(self._T, late)  # truncate their steps here (closing kick at now)
+            self._u0[idx] += du
+            self._advance(self._T, idx)  # dt = 0: new forces and steps with the new u
+        else:
+            self._u0[idx] += du
+        self.injected_energy += dE
+        self._publish()
+        self.counters.seconds_total += _time.perf_counter() - t_start
+
+    # ------------------------------------------------------------------ evolve
+    def evolve(self, t_end: float) -> None:
+        self._check_running()
+        t_start = _time.perf_counter()
+        self._ensure_state()
+        if t_end == self._t:
+            return
+        if t_end < self._t:
+            raise TimeError(f"{self.name}: t_end = {t_end} is before model_time = {self._t}")
+        T_f = (t_end - self._origin) / self._tick
+        T_round = round(T_f)
+        on_grid = abs(T_f - T_round) <= 1e-3
+        if not np.isfinite(T_f) or T_f > 2**62:
+            raise TimeError(f"{self.name}: t_end = {t_end} is too far on this timeline (timestep / 2**max_level ticks)")
+        T_stop = int(T_round) if on_grid else int(np.floor(T_f))
+        while True:
+            T_next = int(self._t1.min())
+            if T_next > T_stop:
+                break
+            self._advance(T_next, np.flatnonzero(self._t1 == T_next))
+        self._T = T_stop
+        if not on_grid:
+            # t_end is off this grid: every particle ends a (short) step at t_end and the
+            # grid is re-anchored there, so all steps start aligned again.
+            self._advance(None, np.arange(len(self._level)), t_float=float(t_end))
+            self._origin = float(t_end)
+            self._T = 0
+            self._t0[:] = 0
+            self._t0f[:] = self._origin
+            self._t1 = ts.level_ticks(self._level, self.parameters.max_level).astype(np.int64)
+        self._t = float(t_end)
+        self._publish()
+        self.counters.seconds_total += _time.perf_counter() - t_start
+
+    # ------------------------------------------------------------------ internals
+    @property
+    def _eos(self):
+        p = self.parameters
+        if p.eos == "ideal":
+            return IdealGas(p.gamma)
+        if p.sound_speed is None:
+            raise ParameterError(f"{self.name}: eos = 'isothermal' needs parameters.sound_speed")
+        return Isothermal(p.sound_speed)
+
+    @property
+    def _n_ngb(self) -> float:
+        p = self.parameters
+        return float(DEFAULT_NEIGHBOURS[p.kernel] if p.n_neighbours is None else p.n_neighbours)
+
+    def _ensure_state(self):
+        if self._dirty:
+            self._commit()
+
+    def _commit(self):
+        """(Re)start from the particle set: every particle synchronised at model_time."""
+        p = self.parameters
+        n = len(self.particles)
+        if p.timestep is None:
+            raise ParameterError(f"{self.name}: parameters.timestep (the longest hydro step) is not set; set it "
+                                 "before evolve_model (e.g. code.parameters.timestep = 0.01)")
+        if n == 0:
+            raise ParticleError(f"{self.name}: no particles; add_particles first")
+        if n <= self._n_ngb:
+            raise ParameterError(f"{self.name}: {n} particles cannot give each one n_neighbours = {self._n_ngb} "
+                                 "neighbours; add particles or lower parameters.n_neighbours")
+        pr = self.particles
+        self._validate(pr.raw("mass"), pr.raw("position"), pr.raw("velocity"), pr.raw("u"), pr.raw("h"))
+        self._eos  # noqa: B018  (raises for an incomplete EOS choice)
+        self._tick = p.timestep / 2.0**p.max_level
+        self._origin = self._t
+        self._T = 0
+        self._mass = pr.raw("mass").copy()
+        self._x0 = pr.raw("position").copy()
+        self._v0 = pr.raw("velocity").copy()
+        self._u0 = pr.raw("u").copy()
+        self._H0 = 2.0 * pr.raw("h")
+        self._a = np.zeros((n, 3))
+        self._dudt = np.zeros(n)
+        self._divv = np.zeros(n)
+        self._curl = np.zeros(n)
+        self._rho0 = np.ones(n)
+        self._omega = np.ones(n)
+        self._bal = np.ones(n)
+        self._vsig = np.zeros(n)
+        self._t0 = np.zeros(n, dtype=np.int64)
+        self._t0f = np.full(n, self._origin)
+        self._t1 = np.zeros(n, dtype=np.int64)
+        self._level = np.zeros(n, dtype=np.int64)
+        self._cap = np.full(n, -1, dtype=np.int64)  # limiter cap on the next level (-1: none)
+        if len(self._ceiling) != n:
+            self._ceiling = np.full(n, np.inf)
+        self._box = np.zeros(3) if p.box is None else np.asarray(p.box, dtype=np.float64).copy()
+        self._periodic = p.box is not None
+        for name in ("pos_s", "vel_s"):
+            setattr(self, "_" + name, np.empty((n, 3)))
+        for name in ("u_s", "H_s", "rho_s", "A_s", "c_s", "bal_s"):
+            setattr(self, "_" + name, np.empty(n))
+        self._order = np.arange(n, dtype=np.int64)
+        self._tree = None
+        self._dirty = False
+        self._build_tree(self._origin)
+        self._advance(0, np.arange(n, dtype=np.int64), initial=True)
+        self._publish()
+
+    def _predict(self, t: float):
+        p = self.parameters
+        c = self.counters
+        t0 = _time.perf_counter()
+        eos = self._eos
+        bad = _core.sph_predict(eos.code, float(eos.gamma), float(getattr(eos, "c", 0.0)), self._periodic, self._box,
+                                p.threads, self._order, float(t), self._t0f, self._x0, self._v0, self._a, self._u0,
+                                self._dudt, self._H0, self._rho0, self._divv, self._omega, self._bal, self._pos_s,
+                                self._vel_s, self._u_s, self._H_s, self._rho_s, self._A_s, self._c_s, self._bal_s)
+        c.seconds_predict += _time.perf_counter() - t0
+        if bad >= 0:
+            raise ParticleError(
+                f"{self.name}: particle {bad} has predicted u = {self._u0[bad] + (t - self._t0f[bad]) * self._dudt[bad]} "
+                f"at t = {t} (negative or not finite) on its step of {(self._t1[bad] - self._t0[bad]) * self._tick}; "
+                "lower parameters.cfl or parameters.timestep"
+            )
+
+    def _build_tree(self, t: float):
+        """Predict to t, build the octree on those positions and predict again in its order."""
+        t0 = _time.perf_counter()
+        self._predict(t)
+        pos = np.empty_like(self._pos_s)
+        pos[self._order] = self._pos_s
+        tr = _core.octree_build(pos, LEAF_SIZE, self.parameters.threads)
+        n_nodes = len(tr["begin"])
+        self._tree = tr
+        self._order = np.ascontiguousarray(tr["order"], dtype=np.int64)
+        self._slot = np.empty_like(self._order)
+        self._slot[self._order] = np.arange(len(self._order), dtype=np.int64)
+        self._mass_s = self._mass[self._order]
+        self._lo = np.empty((n_nodes, 3))
+        self._hi = np.empty((n_nodes, 3))
+        self._hmax = np.empty(n_nodes)
+        self._since_build = 0
+        self.counters.tree_builds += 1
+        self.counters.seconds_tree += _time.perf_counter() - t0
+        self._predict(t)
+
+    def _refresh_bounds(self):
+        t0 = _time.perf_counter()
+        tr = self._tree
+        _core.octree_bounds(tr["begin"], tr["end"], tr["next"], self._pos_s, self._lo, self._hi, self.parameters.threads)
+        self.counters.tree_refreshes += 1
+        self.counters.seconds_tree += _time.perf_counter() - t0
+
+    def _check_levels(self, k, idx, t=None):
+        L = self.parameters.max_level
+        deep = k > L
+        if deep.any():
+            j = int(np.flatnonzero(deep)[0])
+            raise TimeError(
+                f"{self.name}: step underflow at t = {self._t if t is None else t}: particle {int(idx[j])} needs a "
+                f"step below timestep / 2**max_level = {self.parameters.timestep / 2.0**L}; raise "
+                "parameters.max_level or check the state (v_sig, h) of that particle"
+            )
+        return k
+
+    def _wake(self, idx, k_cap):
+        """Limiter / ceiling: particles idx (mid-step) may keep no step longer than level k_cap."""
+        if idx.size == 0:
+            return
+        longer = self._level[idx] < k_cap
+        idx, k_cap = idx[longer], k_cap[longer]
+        if idx.size == 0:
+            return
+        L = self.parameters.max_level
+        self._cap[idx] = np.maximum(self._cap[idx], k_cap)
+        self._level[idx] = k_cap  # its step start is aligned to the longer old level, so to this one too
+        self._t1[idx] = np.minimum(self._t1[idx], ts.wake_tick(self._T, k_cap, L))
+
+    def _advance(self, T_now, act, *, initial: bool = False, t_float: float | None = None):
+        """End the steps of ``act`` at tick T_now (or at float time t_float when off the grid).
+
+        KDK closing half: new density and forces at the end with every other
+        particle predicted; then new levels, the limiter, and the commit of
+        the new state. Nothing of the particles' state changes before all
+        checks have passed.
+        """
+        p = self.parameters
+        c = self.counters
+        L = p.max_level
+        n = len(self._level)
+        t_now = self._origin + T_now * self._tick if t_float is None else t_float
+        if self._since_build >= n:
+            self._build_tree(t_now)
+        else:
+            self._predict(t_now)
+        self._refresh_bounds()
+        tr = self._tree
+        slots = np.ascontiguousarray(self._slot[act])
+        m = len(act)
+
+        # density (h iteration) for the active particles
+        t0 = _time.perf_counter()
+        H = np.ascontiguousarray(self._H_s[slots])
+        rho, omega, divv, curl = (np.empty(m) for _ in range(4))
+        n_in = np.empty(m, dtype=np.int64)
+        status = np.empty(m, dtype=np.int32)
+        c.interactions += _core.sph_density(
+            kernel_code(p.kernel), self._n_ngb, float(p.h_tolerance), 100, int(p.max_neighbours), self._periodic,
+            self._box, p.threads, tr["begin"], tr["end"], tr["next"], self._lo, self._hi, slots, self._pos_s,
+            self._vel_s, self._mass_s, H, rho, omega, divv, curl, n_in, status)
+        c.density_evaluations += m
+        c.seconds_density += _time.perf_counter() - t0
+        if status.any():
+            self._density_failure(act, status, n_in, H, t_now)
+
+        # pressure terms of the active particles at their new density
+        eos = self._eos
+        u = self._u_s[slots]
+        cs = eos.sound_speed(u)
+        if p.balsara:
+            adiv = np.abs(divv)
+            bal = adiv / (adiv + curl + 1e-4 * cs / (0.5 * H) + 1e-300)
+        else:
+            bal = np.ones(m)
+        self._H_s[slots] = H
+        self._rho_s[slots] = rho
+        self._A_s[slots] = eos.pressure(rho, u) / (omega * rho * rho)
+        self._c_s[slots] = cs
+        self._bal_s[slots] = bal
+        t0 = _time.perf_counter()
+        _core.sph_node_hmax(tr["begin"], tr["end"], tr["next"], self._H_s, self._hmax, p.threads)
+        c.seconds_tree += _time.perf_counter() - t0
+
+        # forces
+        t0 = _time.perf_counter()
+        acc = np.empty((m, 3))
+        dudt, vsig = np.empty(m), np.empty(m)
+        c.interactions += _core.sph_force(
+            kernel_code(p.kernel), float(p.alpha), self._periodic, self._box, p.threads, tr["begin"], tr["end"],
+            tr["next"], self._lo, self._hi, self._hmax, slots, self._pos_s, self._vel_s, self._mass_s, self._H_s,
+            self._rho_s, self._A_s, self._c_s, self._bal_s, acc, dudt, vsig)
+        c.force_evaluations += m
+        c.seconds_force += _time.perf_counter() - t0
+        if not eos.evolves_u:
+            dudt[:] = 0.0
+
+        # closing kick (KDK: v = v0 + dt/2 (a_old + a_new)); positions are the predicted ones
+        dt = t_now - self._t0f[act]
+        v_new = self._v0[act] + 0.5 * dt[:, None] * (self._a[act] + acc)
+        u_new = self._u0[act] + 0.5 * dt * (self._dudt[act] + dudt)
+        x_new = self._pos_s[slots]
+        ok = np.isfinite(acc).all(axis=1) & np.isfinite(v_new).all(axis=1) & np.isfinite(u_new) & (u_new >= 0)
+        if not ok.all():
+            j = int(np.flatnonzero(~ok)[0])
+            raise ParticleError(
+                f"{self.name}: particle {int(act[j])} went bad at t = {t_now}: u = {u_new[j]}, a = {acc[j]}, "
+                f"step {dt[j]}; lower parameters.cfl (now {p.cfl}) or check the initial conditions"
+            )
+
+        # new levels: CFL, ceiling, limiter cap; shrink freely, grow one level on aligned ticks
+        with np.errstate(divide="ignore"):
+            dt_want = np.minimum(p.cfl * H / vsig, self._ceiling[act])
+        k_want = ts.level_for(dt_want, p.timestep)
+        if p.limiter:
+            k_want = np.maximum(k_want, self._cap[act])
+        if initial or t_float is not None:
+            k_new = k_want
+        else:
+            k_new = ts.next_level(self._level[act], k_want, T_now, L)
+            k_new = np.maximum(k_new, ts.aligned_level(T_now, L))
+        self._check_levels(k_new, act, t_now)
+        maxlev = None
+        if p.limiter:
+            t0 = _time.perf_counter()
+            maxlev = np.full(n, -1, dtype=np.int64)
+            c.interactions += _core.sph_limiter_scatter(
+                self._periodic, self._box, p.threads, tr["begin"], tr["end"], tr["next"], self._lo, self._hi, slots,
+                np.ascontiguousarray(k_new), self._pos_s, self._H_s, maxlev)
+            k_new = np.maximum(k_new, maxlev[slots] - p.limiter_levels)
+            self._check_levels(k_new, act, t_now)
+            c.seconds_limiter += _time.perf_counter() - t0
+
+        # commit
+        self._x0[act] = x_new
+        self._v0[act] = v_new
+        self._u0[act] = u_new
+        self._a[act] = acc
+        self._dudt[act] = dudt
+        self._H0[act] = H
+        self._rho0[act] = rho
+        self._omega[act] = omega
+        self._divv[act] = divv
+        self._curl[act] = curl
+        self._bal[act] = bal
+        self._vsig[act] = vsig
+        self._t0f[act] = t_now
+        self._cap[act] = -1
+        self._level[act] = k_new
+        if t_float is None:
+            self._t0[act] = T_now
+            self._t1[act] = T_now + ts.level_ticks(k_new, L)
+        if maxlev is not None and t_float is None:
+            # Saitoh & Makino: wake inactive neighbours whose step is > 4x the active particle's
+            hit = np.flatnonzero(maxlev >= 0)
+            j = self._order[hit]
+            inactive = self._t0[j] != T_now
+            j = j[inactive]
+            self._wake(j, maxlev[hit][inactive] - p.limiter_levels)
+        self._since_build += m
+        if not initial:
+            c.steps += 1
+            c.particle_steps += m
+
+    def _density_failure(self, act, status, n_in, H, t):
+        j = int(np.flatnonzero(status)[0])
+        i, st = int(act[j]), int(status[j])
+        p = self.parameters
+        if st == 2:
+            raise ParticleError(
+                f"{self.name}: particle {i} has {int(n_in[j])} particles inside its kernel at t = {t}, more than "
+                f"parameters.max_neighbours = {p.max_neighbours} (particles nearly coincident?); separate them or "
+                "raise max_neighbours"
+            )
+        if st == 3:
+            raise ParticleError(
+                f"{self.name}: particle {i} needs a kernel of radius {H[j]} >= half the periodic box {p.box} at t = {t}; "
+                "use more particles or fewer n_neighbours"
+            )
+        raise ParticleError(
+            f"{self.name}: the smoothing-length iteration of particle {i} did not converge at t = {t} "
+            f"(last H = {H[j]}, {int(n_in[j])} neighbours); check for isolated or coincident particles"
+        )
+
+    def _publish(self):
+        """Write the state at model_time (predicted where mid-step) into the particle set."""
+        t = self._origin + self._T * self._tick
+        self._predict(t)
+        pr = self.particles
+        o = self._order
+        pr.raw("position")[o] = self._pos_s
+        pr.raw("velocity")[o] = self._vel_s
+        pr.raw("u")[o] = self._u_s
+        pr.raw("h")[o] = 0.5 * self._H_s
+        pr.raw("rho")[o] = self._rho_s
