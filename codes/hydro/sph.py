@@ -42,6 +42,11 @@ from .kernels import DEFAULT_NEIGHBOURS, KERNELS, kernel_code
 __all__ = ["SPH", "SPHCounters"]
 
 LEAF_SIZE = 16  # particles per tree leaf: walks touch ~n_ngb / 16 leaves
+# Below these sizes a loop runs on one thread: an OpenMP fork/join costs more than
+# the work there (measured: on a loaded 2-core VM two threads made a 3240-particle
+# shock tube 3.5x slower than one).
+SERIAL_BELOW_N = 50_000  # O(N) passes (predictor, node boxes, h_max)
+SERIAL_BELOW_ACTIVE = 256  # density / force / limiter targets
 GATHER_FIELDS = ("position", "velocity", "u", "h", "rho")
 
 
@@ -446,13 +451,16 @@ class SPH(HydroCode):
         self._advance(0, np.arange(n, dtype=np.int64), initial=True)
         self._publish()
 
+    def _threads(self, work: int, serial_below: int) -> int:
+        return 1 if work < serial_below else self.parameters.threads
+
     def _predict(self, t: float):
         p = self.parameters
         c = self.counters
         t0 = _time.perf_counter()
         eos = self._eos
         bad = _core.sph_predict(eos.code, float(eos.gamma), float(getattr(eos, "c", 0.0)), self._periodic, self._box,
-                                p.threads, self._order, float(t), self._t0f, self._x0, self._v0, self._a, self._u0,
+                                self._threads(len(self._order), SERIAL_BELOW_N), self._order, float(t), self._t0f, self._x0, self._v0, self._a, self._u0,
                                 self._dudt, self._H0, self._rho0, self._divv, self._omega, self._bal, self._pos_s,
                                 self._vel_s, self._u_s, self._H_s, self._rho_s, self._A_s, self._c_s, self._bal_s)
         c.seconds_predict += _time.perf_counter() - t0
@@ -469,7 +477,7 @@ class SPH(HydroCode):
         self._predict(t)
         pos = np.empty_like(self._pos_s)
         pos[self._order] = self._pos_s
-        tr = _core.octree_build(pos, LEAF_SIZE, self.parameters.threads)
+        tr = _core.octree_build(pos, LEAF_SIZE, self._threads(len(pos), SERIAL_BELOW_N))
         n_nodes = len(tr["begin"])
         self._tree = tr
         self._order = np.ascontiguousarray(tr["order"], dtype=np.int64)
@@ -487,7 +495,8 @@ class SPH(HydroCode):
     def _refresh_bounds(self):
         t0 = _time.perf_counter()
         tr = self._tree
-        _core.octree_bounds(tr["begin"], tr["end"], tr["next"], self._pos_s, self._lo, self._hi, self.parameters.threads)
+        _core.octree_bounds(tr["begin"], tr["end"], tr["next"], self._pos_s, self._lo, self._hi,
+                            self._threads(len(self._order), SERIAL_BELOW_N))
         self.counters.tree_refreshes += 1
         self.counters.seconds_tree += _time.perf_counter() - t0
 
@@ -537,6 +546,7 @@ class SPH(HydroCode):
         tr = self._tree
         slots = np.ascontiguousarray(self._slot[act])
         m = len(act)
+        th = self._threads(m, SERIAL_BELOW_ACTIVE)
 
         # density (h iteration) for the active particles
         t0 = _time.perf_counter()
@@ -546,7 +556,7 @@ class SPH(HydroCode):
         status = np.empty(m, dtype=np.int32)
         c.interactions += _core.sph_density(
             kernel_code(p.kernel), self._n_ngb, float(p.h_tolerance), 100, int(p.max_neighbours), self._periodic,
-            self._box, p.threads, tr["begin"], tr["end"], tr["next"], self._lo, self._hi, slots, self._pos_s,
+            self._box, th, tr["begin"], tr["end"], tr["next"], self._lo, self._hi, slots, self._pos_s,
             self._vel_s, self._mass_s, H, rho, omega, divv, curl, n_in, status)
         c.density_evaluations += m
         c.seconds_density += _time.perf_counter() - t0
@@ -568,7 +578,7 @@ class SPH(HydroCode):
         self._c_s[slots] = cs
         self._bal_s[slots] = bal
         t0 = _time.perf_counter()
-        _core.sph_node_hmax(tr["begin"], tr["end"], tr["next"], self._H_s, self._hmax, p.threads)
+        _core.sph_node_hmax(tr["begin"], tr["end"], tr["next"], self._H_s, self._hmax, self._threads(n, SERIAL_BELOW_N))
         c.seconds_tree += _time.perf_counter() - t0
 
         # forces
@@ -576,7 +586,7 @@ class SPH(HydroCode):
         acc = np.empty((m, 3))
         dudt, vsig = np.empty(m), np.empty(m)
         c.interactions += _core.sph_force(
-            kernel_code(p.kernel), float(p.alpha), self._periodic, self._box, p.threads, tr["begin"], tr["end"],
+            kernel_code(p.kernel), float(p.alpha), self._periodic, self._box, th, tr["begin"], tr["end"],
             tr["next"], self._lo, self._hi, self._hmax, slots, self._pos_s, self._vel_s, self._mass_s, self._H_s,
             self._rho_s, self._A_s, self._c_s, self._bal_s, acc, dudt, vsig)
         c.force_evaluations += m
@@ -614,7 +624,7 @@ class SPH(HydroCode):
             t0 = _time.perf_counter()
             maxlev = np.full(n, -1, dtype=np.int64)
             c.interactions += _core.sph_limiter_scatter(
-                self._periodic, self._box, p.threads, tr["begin"], tr["end"], tr["next"], self._lo, self._hi, slots,
+                self._periodic, self._box, th, tr["begin"], tr["end"], tr["next"], self._lo, self._hi, slots,
                 np.ascontiguousarray(k_new), self._pos_s, self._H_s, maxlev)
             k_new = np.maximum(k_new, maxlev[slots] - p.limiter_levels)
             self._check_levels(k_new, act, t_now)
@@ -663,7 +673,7 @@ class SPH(HydroCode):
             )
         if st == 3:
             raise ParticleError(
-                f"{self.name}: particle {i} needs a kernel of radius {H[j]} >= half the periodic box {p.box} at t = {t}; "
+                f"{self.name}: particle {i} needs a kernel of radius {H[j]} >= half the periodic box {[float(v) for v in p.box]} at t = {t}; "
                 "use more particles or fewer n_neighbours"
             )
         raise ParticleError(
