@@ -126,6 +126,8 @@ class SPH(HydroCode):
         Parameter("balsara", True, "Balsara (1995) switch on the viscosity",
                   check=lambda v: None if isinstance(v, bool) else "must be True or False"),
         Parameter("cfl", 0.3, "Courant factor C_CFL in dt = C_CFL 2h / v_sig", check=positive),
+        Parameter("energy_factor", 0.5, "also dt <= energy_factor u / |du/dt| where u falls (keeps u > 0 over a step)",
+                  check=positive),
         Parameter("limiter", True, "Saitoh & Makino (2009) time-step limiter",
                   check=lambda v: None if isinstance(v, bool) else "must be True or False"),
         Parameter("limiter_levels", 2, "limiter: a neighbour may be at most this many levels longer (2: factor 4)",
@@ -336,11 +338,17 @@ class SPH(HydroCode):
             return
         t_start = _time.perf_counter()
         if self.parameters.prompt_response:
-            late = idx[self._t0[idx] != self._T]
+            # Durier & Dalla Vecchia (2012): the heated particles and every particle in
+            # their kernels end their steps now (closing kicks with the forces before the
+            # heating), so the new pressure acts from now on and not over the rest of a
+            # long step; then the heating, new forces and new (short) steps, and the
+            # limiter spreads the short steps outward.
+            group = np.union1d(idx, self._kernel_neighbours(idx))
+            late = group[self._t0[group] != self._T]
             if late.size:
-                self._advance(self._T, late)  # truncate their steps here (closing kick at now)
+                self._advance(self._T, late)
             self._u0[idx] += du
-            self._advance(self._T, idx)  # dt = 0: new forces and steps with the new u
+            self._advance(self._T, group)  # dt = 0: new forces and steps with the new u
         else:
             self._u0[idx] += du
         self.injected_energy += dE
@@ -366,6 +374,7 @@ class SPH(HydroCode):
             T_next = int(self._t1.min())
             if T_next > T_stop:
                 break
+            self._T = T_next
             self._advance(T_next, np.flatnonzero(self._t1 == T_next))
         self._T = T_stop
         if not on_grid:
@@ -512,6 +521,18 @@ class SPH(HydroCode):
             )
         return k
 
+    def _kernel_neighbours(self, idx) -> np.ndarray:
+        """Particles inside the kernels (r < H) of ``idx`` at model_time (idx included)."""
+        self._predict(self._origin + self._T * self._tick)
+        self._refresh_bounds()
+        tr = self._tree
+        mark = np.full(len(self._order), -1, dtype=np.int64)
+        slots = np.ascontiguousarray(self._slot[idx])
+        self.counters.interactions += _core.sph_limiter_scatter(
+            self._periodic, self._box, 1, tr["begin"], tr["end"], tr["next"], self._lo, self._hi, slots,
+            np.zeros(len(idx), dtype=np.int64), self._pos_s, self._H_s, mark)
+        return self._order[np.flatnonzero(mark >= 0)]
+
     def _wake(self, idx, k_cap):
         """Limiter / ceiling: particles idx (mid-step) may keep no step longer than level k_cap."""
         if idx.size == 0:
@@ -608,8 +629,10 @@ class SPH(HydroCode):
             )
 
         # new levels: CFL, ceiling, limiter cap; shrink freely, grow one level on aligned ticks
-        with np.errstate(divide="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore"):
             dt_want = np.minimum(p.cfl * H / vsig, self._ceiling[act])
+            cooling = dudt < 0
+            dt_want[cooling] = np.minimum(dt_want[cooling], p.energy_factor * u_new[cooling] / -dudt[cooling])
         k_want = ts.level_for(dt_want, p.timestep)
         if p.limiter:
             k_want = np.maximum(k_want, self._cap[act])
