@@ -71,13 +71,13 @@ def lattice(shape, spacing: float = None, *, box=None, rho: float = 1.0, u: floa
 
 
 def shock_tube(n_left: int, cross: int, *, left=(1.0, 1.0, 0.0), right=(0.125, 0.1, 0.0), gamma: float = 1.4,
-               half_length: float = 1.0, n_neighbours: float = 58.0):
+               half_length: float = 1.0, n_neighbours: float = 58.0, kind: str = "bcc"):
     """3D periodic Riemann problem; returns (particles, box, x_interface).
 
     ``left``/``right`` are (rho, P, v_x). The left state has ``n_left``
     particles along [0, half_length) and ``cross`` x ``cross`` across; the
     right state has the spacing that gives its density with the same particle
-    mass, so rho_left / rho_right must be a cube of a rational p/q with
+    mass (``kind``: "sc" or "bcc" cells), so rho_left / rho_right must be a cube of a rational p/q with
     ``cross`` divisible by the denominator (e.g. 8 = 2^3 with even ``cross``).
     """
     rl, pl, vl = (float(v) for v in left)
@@ -94,8 +94,8 @@ def shock_tube(n_left: int, cross: int, *, left=(1.0, 1.0, 0.0), right=(0.125, 0
     n_right, cross_r = int(round(n_right)), int(round(cross_r))
     dr = half_length / n_right
     width = cross * dl
-    pl_pts = _cells((n_left, cross, cross), dl, "sc")
-    pr_pts = _cells((n_right, cross_r, cross_r), dr, "sc", offset=(half_length, 0.0, 0.0))
+    pl_pts = _cells((n_left, cross, cross), dl, kind)
+    pr_pts = _cells((n_right, cross_r, cross_r), dr, kind, offset=(half_length, 0.0, 0.0))
     pos = np.concatenate([pl_pts, pr_pts])
     n_l, n = len(pl_pts), len(pl_pts) + len(pr_pts)
     m = rl * half_length * width**2 / n_l
