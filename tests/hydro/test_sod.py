@@ -69,7 +69,7 @@ def test_strong_shock_pressure_ratio_1e5_is_stable():
     u = code.particles.raw("u")
     assert np.isfinite(code.particles.raw("velocity")).all() and u.min() > 0
     e = code.kinetic() + code.thermal()
-    assert abs(e - e0) / e0 < tol("sph.energy_sod")
+    assert abs(e - e0) / e0 < tol("sph.energy_strong")
     # the shock has formed where the exact solution has it: the compressed shell's
     # density peak lies within 2 smoothing lengths of the exact shock position
     sol = riemann((1.0, 0.0, 1000.0), (1.0, 0.0, 0.01), gamma)
