@@ -41,5 +41,5 @@ def test_open_boundaries_conserve_energy_and_momentum():
     m = code.particles.raw("mass")
     mom = (m[:, None] * code.particles.raw("velocity")).sum(0)
     assert np.abs(mom).max() < tol("sph.momentum_block") * np.sum(m * np.linalg.norm(code.particles.raw("velocity"), axis=1))
-    assert abs(code.kinetic() + code.thermal() - e0) / e0 < tol("sph.energy_box")
+    assert abs(code.kinetic() + code.thermal() - e0) / e0 < tol("sph.energy_vacuum")
     assert code.kinetic() > 0.05 * e0  # it did expand
