@@ -455,9 +455,9 @@ class SPH(HydroCode):
             setattr(self, "_" + name, np.empty(n))
         self._order = np.arange(n, dtype=np.int64)
         self._tree = None
-        self._dirty = False
         self._build_tree(self._origin)
         self._advance(0, np.arange(n, dtype=np.int64), initial=True)
+        self._dirty = False  # only now: a failed start leaves the code to start again
         self._publish()
 
     def _threads(self, work: int, serial_below: int) -> int:

@@ -215,7 +215,9 @@ std::int64_t density(const DensityParams& p, const TreeView& tree, std::int64_t 
         }
         H = Hn;
       }
-      if (st == status_ok && count > p.max_ngb) st = status_too_many_neighbours;
+      // more than max_ngb inside H: an error whether or not the iteration converged (a
+      // pile of > n_ngb coincident particles drives H to 0 without converging)
+      if (st != status_h_too_large && count > p.max_ngb) st = status_too_many_neighbours;
       // omega, div v, curl v at the converged H.
       const double Hinv = 1.0 / H, H4 = Hinv * Hinv * Hinv * Hinv, H2 = H * H;
       double dv = 0, cx = 0, cy = 0, cz = 0;
