@@ -3,6 +3,7 @@
     python -m bridge                      # default scene (cluster in a galaxy), summary table
     python -m bridge run cluster_in_galaxy [--t-end MYR] [--n N] [--galaxy-code rebound|direct]
     python -m bridge bench direct         # direct-summation benchmark table
+    python -m bridge bench sph            # SPH density + force step table
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ def main(argv=None) -> int:
         p.add_argument("--galaxy-code", choices=["rebound", "direct"], default="rebound")
         p.add_argument("--outputs", type=int, default=5, help="rows in the table (default 5)")
     bench = sub.add_parser("bench", help="run a benchmark")
-    bench.add_argument("name", choices=["direct"])
+    bench.add_argument("name", choices=["direct", "sph"])
     args = parser.parse_args(argv)
     if args.command == "bench":
         from .bench import BENCHES

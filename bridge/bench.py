@@ -21,6 +21,8 @@ from codes._native import _core
 from codes.gravity import direct_field, direct_field_numpy
 from codes.ic import plummer
 
+from .bench_sph import bench_sph
+
 __all__ = ["bench_direct", "measure_peak"]
 
 
@@ -108,4 +110,4 @@ def bench_direct(sizes=(10_000, 30_000), threads=(1, 2), numpy_targets: int = 20
     return "\n".join(lines)
 
 
-BENCHES = {"direct": bench_direct}
+BENCHES = {"direct": bench_direct, "sph": bench_sph}

@@ -565,6 +565,7 @@ class SPH(HydroCode):
             self._predict(t_now)
         self._refresh_bounds()
         tr = self._tree
+        act = act[np.argsort(self._slot[act], kind="stable")]  # Morton order: the C++ loops walk per group
         slots = np.ascontiguousarray(self._slot[act])
         m = len(act)
         th = self._threads(m, SERIAL_BELOW_ACTIVE)
@@ -646,9 +647,15 @@ class SPH(HydroCode):
         if p.limiter:
             t0 = _time.perf_counter()
             maxlev = np.full(n, -1, dtype=np.int64)
-            c.interactions += _core.sph_limiter_scatter(
-                self._periodic, self._box, th, tr["begin"], tr["end"], tr["next"], self._lo, self._hi, slots,
-                np.ascontiguousarray(k_new), self._pos_s, self._H_s, maxlev)
+            # only a target more than limiter_levels below the longest step anywhere can
+            # wake a neighbour: the others skip the walk (a uniform full step skips all)
+            longest = min(int(self._level.min()), int(k_new.min()))
+            lim = np.flatnonzero(k_new - p.limiter_levels > longest)
+            if lim.size:
+                c.interactions += _core.sph_limiter_scatter(
+                    self._periodic, self._box, self._threads(lim.size, SERIAL_BELOW_ACTIVE), tr["begin"], tr["end"],
+                    tr["next"], self._lo, self._hi, np.ascontiguousarray(slots[lim]),
+                    np.ascontiguousarray(k_new[lim]), self._pos_s, self._H_s, maxlev)
             k_new = np.maximum(k_new, maxlev[slots] - p.limiter_levels)
             self._check_levels(k_new, act, t_now)
             c.seconds_limiter += _time.perf_counter() - t0

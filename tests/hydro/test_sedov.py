@@ -1,7 +1,8 @@
 """Sedov-Taylor blast (E = 1, rho = 1, gamma = 5/3, periodic box) against the similarity solution.
 
 Energy goes into the kernel of the central particle (kernel-weighted) of a
-cold lattice; the shock radius is the peak of the radial density profile.
+cold lattice; the shock radius is where the radial density profile, outside
+its peak, falls half-way from the peak to the ambient density.
 The default suite runs a 24^3 lattice (coarse: R(0.05) ~ 3h); the N >= 1e5
 version with the issue's bounds is marked slow.
 """
@@ -45,12 +46,18 @@ def measure(code, centre, e0, t, sol):
     bins = np.linspace(0.0, 1.3 * R, 61)
     idx = np.digitize(r, bins)
     prof = np.array([rho[idx == b].mean() if np.any(idx == b) else 0.0 for b in range(1, len(bins))])
-    r_peak = 0.5 * (bins[1:] + bins[:-1])[np.argmax(prof)]
+    rc = 0.5 * (bins[1:] + bins[:-1])
+    k = int(np.argmax(prof))
+    # the shock: where the smoothed front falls to half-way between its peak and the
+    # ambient density (SPH spreads the jump over ~2h, so its peak lags the shock)
+    half = 0.5 * (prof[k] + 1.0)
+    j = k + int(np.argmax(prof[k:] < half))
+    r_shock = np.interp(half, [prof[j], prof[j - 1]], [rc[j], rc[j - 1]])
     inside = r < 1.2 * R
     rho_post = 4.0  # (gamma + 1) / (gamma - 1)
     l1 = np.mean(np.abs(rho[inside] - sol.profile(r[inside], t)[0])) / rho_post
     e = code.kinetic() + code.thermal()
-    return (r_peak - R) / R, l1, abs(e - e0 - code.injected_energy) / code.injected_energy
+    return (r_shock - R) / R, l1, abs(e - e0 - code.injected_energy) / code.injected_energy
 
 
 def test_sedov_small():

@@ -120,6 +120,99 @@ void gather(const TreeView& t, const Box& b, const double* pos_s, const double* 
   }
 }
 
+// Targets are processed in groups: runs of consecutive targets (the caller sorts
+// them by slot, i.e. along the Morton curve) of at most group_max members whose
+// bounding box stays within group_extent x their smallest gather radius. One tree
+// walk per group collects the candidates of all its members (Springel 2005's
+// "grouped" walk; GADGET-4 and SWIFT do the same with cells), so a full step
+// walks the tree once per ~16 particles instead of once per particle.
+constexpr std::int64_t group_max = 16;
+constexpr double group_extent = 0.5;
+
+struct Group {
+  std::int64_t t0, t1;   // targets [t0, t1)
+  double lo[3], hi[3];   // bounding box of their positions
+};
+
+std::vector<Group> make_groups(std::int64_t m, const std::int64_t* tslot, const double* pos_s,
+                               const double* radius_of_target) {
+  std::vector<Group> out;
+  std::int64_t t = 0;
+  while (t < m) {
+    Group g;
+    g.t0 = t;
+    const double* x = pos_s + 3 * tslot[t];
+    double rmin = radius_of_target[t];
+    for (int k = 0; k < 3; ++k) g.lo[k] = g.hi[k] = x[k];
+    ++t;
+    while (t < m && t - g.t0 < group_max) {
+      const double* y = pos_s + 3 * tslot[t];
+      double lo[3], hi[3], ext = 0;
+      for (int k = 0; k < 3; ++k) {
+        lo[k] = std::min(g.lo[k], y[k]);
+        hi[k] = std::max(g.hi[k], y[k]);
+        ext = std::max(ext, hi[k] - lo[k]);
+      }
+      const double r = std::min(rmin, radius_of_target[t]);
+      if (ext > group_extent * r) break;
+      for (int k = 0; k < 3; ++k) {
+        g.lo[k] = lo[k];
+        g.hi[k] = hi[k];
+      }
+      rmin = r;
+      ++t;
+    }
+    g.t1 = t;
+    out.push_back(g);
+  }
+  return out;
+}
+
+// Squared distance between the node's box and the group's box (minimum image).
+inline double box_box_dist2(const TreeView& t, std::int64_t node, const Group& g, const Box& b) {
+  double d2 = 0;
+  for (int k = 0; k < 3; ++k) {
+    const double lo = t.lo[3 * node + k], hi = t.hi[3 * node + k];
+    double d = std::fabs(0.5 * (lo + hi) - 0.5 * (g.lo[k] + g.hi[k]));
+    if (b.periodic && d > 0.5 * b.L[k]) d = b.L[k] - d;
+    d -= 0.5 * (hi - lo) + 0.5 * (g.hi[k] - g.lo[k]);
+    if (d > 0) d2 += d * d;
+  }
+  return d2;
+}
+
+// Slots of every leaf that the walk opens for the group: with hmax == nullptr the
+// nodes within R of the group's box, else within max(R, hmax[node]).
+void group_candidates(const TreeView& t, const Box& b, const Group& g, double R, const double* hmax,
+                      std::vector<std::int64_t>& out) {
+  out.clear();
+  std::int64_t node = 0;
+  while (node < t.n_nodes) {
+    const double Rn = hmax ? std::max(R, hmax[node]) : R;
+    if (box_box_dist2(t, node, g, b) >= Rn * Rn) {
+      node = t.next[node];
+      continue;
+    }
+    if (t.next[node] == node + 1)
+      for (std::int64_t j = t.begin[node]; j < t.end[node]; ++j) out.push_back(j);
+    ++node;
+  }
+}
+
+// From the group's candidates, the neighbours of x within R (strictly r < R).
+void filter(const Box& b, const double* pos_s, const std::vector<std::int64_t>& cand, const double* x,
+            double R, std::vector<Ngb>& out) {
+  out.clear();
+  const double R2 = R * R;
+  for (const std::int64_t j : cand) {
+    const double dx = wrap_delta(x[0] - pos_s[3 * j], b, 0);
+    const double dy = wrap_delta(x[1] - pos_s[3 * j + 1], b, 1);
+    const double dz = wrap_delta(x[2] - pos_s[3 * j + 2], b, 2);
+    const double r2 = dx * dx + dy * dy + dz * dz;
+    if (r2 < R2) out.push_back({j, dx, dy, dz, r2});
+  }
+}
+
 }  // namespace
 
 void kernel_eval(Kernel k, std::int64_t n, const double* r, double H, double* w, double* dwdr,
@@ -148,24 +241,39 @@ std::int64_t density(const DensityParams& p, const TreeView& tree, std::int64_t 
   double Lmin = 0;
   if (p.box.periodic) Lmin = std::min({p.box.L[0], p.box.L[1], p.box.L[2]});
   std::int64_t pairs = 0;
+  // gather radius: room for H to grow by 10% without a new walk
+  constexpr double margin = 1.1;
+  std::vector<double> radius(static_cast<std::size_t>(m));
+  for (std::int64_t t = 0; t < m; ++t) {
+    radius[t] = margin * H_io[t];
+    if (p.box.periodic) radius[t] = std::min(radius[t], 0.5 * Lmin);
+  }
+  const std::vector<Group> groups = make_groups(m, tslot, pos_s, radius.data());
+  const auto n_groups = static_cast<std::int64_t>(groups.size());
 #if defined(CODES_HAVE_OPENMP)
 #pragma omp parallel num_threads(n_threads(p.threads)) reduction(+ : pairs)
 #endif
   {
     std::vector<Ngb> list;
+    std::vector<std::int64_t> cand;
     list.reserve(256);
+    cand.reserve(1024);
 #if defined(CODES_HAVE_OPENMP)
-#pragma omp for schedule(dynamic, 16)
+#pragma omp for schedule(dynamic, 4)
 #endif
-    for (std::int64_t t = 0; t < m; ++t) {
+    for (std::int64_t gi = 0; gi < n_groups; ++gi) {
+    const Group& grp = groups[gi];
+    double Rg = 0;
+    for (std::int64_t t = grp.t0; t < grp.t1; ++t) Rg = std::max(Rg, radius[t]);
+    group_candidates(tree, p.box, grp, Rg, nullptr, cand);
+    for (std::int64_t t = grp.t0; t < grp.t1; ++t) {
       const std::int64_t i = tslot[t];
       const double* x = pos_s + 3 * i;
       const double mi = mass_s[i];
       const double target = p.n_ngb * mi;
       double H = H_io[t];
-      double R = 1.25 * H;  // gather radius: room for H to grow without a new walk
-      if (p.box.periodic) R = std::min(R, 0.5 * Lmin);
-      gather(tree, p.box, pos_s, x, R, list);
+      double R = radius[t];
+      filter(p.box, pos_s, cand, x, R, list);
       double lo = 0, hi = HUGE_VAL;
       double rho = 0, drho = 0;
       std::int64_t count = 0;
@@ -209,7 +317,7 @@ std::int64_t density(const DensityParams& p, const TreeView& tree, std::int64_t 
           break;
         }
         if (Hn > R) {
-          R = 1.25 * Hn;
+          R = 1.25 * Hn;  // outside the group's candidates: this particle walks alone
           if (p.box.periodic) R = std::min(R, 0.5 * Lmin);
           gather(tree, p.box, pos_s, x, R, list);
         }
@@ -244,6 +352,7 @@ std::int64_t density(const DensityParams& p, const TreeView& tree, std::int64_t 
       n_inside[t] = count;
       status[t] = st;
     }
+    }
   }
   return pairs;
 }
@@ -255,27 +364,32 @@ std::int64_t force(const ForceParams& p, const TreeView& tree, std::int64_t m,
                    double* dudt, double* vsig) {
   const Box& b = p.box;
   std::int64_t pairs = 0;
+  std::vector<double> radius(static_cast<std::size_t>(m));
+  for (std::int64_t t = 0; t < m; ++t) radius[t] = H_s[tslot[t]];
+  const std::vector<Group> groups = make_groups(m, tslot, pos_s, radius.data());
+  const auto n_groups = static_cast<std::int64_t>(groups.size());
 #if defined(CODES_HAVE_OPENMP)
-#pragma omp parallel for schedule(dynamic, 16) num_threads(n_threads(p.threads)) reduction(+ : pairs)
+#pragma omp parallel num_threads(n_threads(p.threads)) reduction(+ : pairs)
 #endif
-  for (std::int64_t t = 0; t < m; ++t) {
+  {
+  std::vector<std::int64_t> cand;
+  cand.reserve(2048);
+#if defined(CODES_HAVE_OPENMP)
+#pragma omp for schedule(dynamic, 4)
+#endif
+  for (std::int64_t gi = 0; gi < n_groups; ++gi) {
+    const Group& grp = groups[gi];
+    double Rg = 0;
+    for (std::int64_t t = grp.t0; t < grp.t1; ++t) Rg = std::max(Rg, radius[t]);
+    group_candidates(tree, b, grp, Rg, tree.hmax, cand);
+  for (std::int64_t t = grp.t0; t < grp.t1; ++t) {
     const std::int64_t i = tslot[t];
     const double* x = pos_s + 3 * i;
     const double* vi = vel_s + 3 * i;
     const double Hi = H_s[i], Ai = A_s[i], ci = c_s[i], rhoi = rho_s[i], bi = bal_s[i];
     double ax = 0, ay = 0, az = 0, du = 0, vs = 2.0 * ci;
-    std::int64_t node = 0;
-    while (node < tree.n_nodes) {
-      const double R = std::max(Hi, tree.hmax[node]);
-      if (box_dist2(tree, node, x, b) >= R * R) {
-        node = tree.next[node];
-        continue;
-      }
-      if (tree.next[node] != node + 1) {
-        ++node;
-        continue;
-      }
-      for (std::int64_t j = tree.begin[node]; j < tree.end[node]; ++j) {
+    {
+      for (const std::int64_t j : cand) {
         if (j == i) continue;
         const double dx = wrap_delta(x[0] - pos_s[3 * j], b, 0);
         const double dy = wrap_delta(x[1] - pos_s[3 * j + 1], b, 1);
@@ -311,13 +425,14 @@ std::int64_t force(const ForceParams& p, const TreeView& tree, std::int64_t m,
         ay += fr * dy * rinv;
         az += fr * dz * rinv;
       }
-      node = tree.next[node];
     }
     acc[3 * t] = ax;
     acc[3 * t + 1] = ay;
     acc[3 * t + 2] = az;
     dudt[t] = du;
     vsig[t] = vs;
+  }
+  }
   }
   return pairs;
 }
@@ -393,17 +508,27 @@ std::int64_t limiter_scatter(const Box& box, const TreeView& tree, std::int64_t 
                              const double* pos_s, const double* H_s, std::int64_t* maxlev_s,
                              int threads) {
   std::int64_t pairs = 0;
+  std::vector<double> radius(static_cast<std::size_t>(m));
+  for (std::int64_t t = 0; t < m; ++t) radius[t] = H_s[tslot[t]];
+  const std::vector<Group> groups = make_groups(m, tslot, pos_s, radius.data());
+  const auto n_groups = static_cast<std::int64_t>(groups.size());
 #if defined(CODES_HAVE_OPENMP)
 #pragma omp parallel num_threads(n_threads(threads)) reduction(+ : pairs)
 #endif
   {
     std::vector<Ngb> list;
+    std::vector<std::int64_t> cand;
 #if defined(CODES_HAVE_OPENMP)
-#pragma omp for schedule(dynamic, 16)
+#pragma omp for schedule(dynamic, 4)
 #endif
-    for (std::int64_t t = 0; t < m; ++t) {
+    for (std::int64_t gi = 0; gi < n_groups; ++gi) {
+    const Group& grp = groups[gi];
+    double Rg = 0;
+    for (std::int64_t t = grp.t0; t < grp.t1; ++t) Rg = std::max(Rg, radius[t]);
+    group_candidates(tree, box, grp, Rg, nullptr, cand);
+    for (std::int64_t t = grp.t0; t < grp.t1; ++t) {
       const std::int64_t i = tslot[t];
-      gather(tree, box, pos_s, pos_s + 3 * i, H_s[i], list);
+      filter(box, pos_s, cand, pos_s + 3 * i, H_s[i], list);
       pairs += static_cast<std::int64_t>(list.size());
       const std::int64_t L = level[t];
       for (const Ngb& n : list) {
@@ -413,6 +538,7 @@ std::int64_t limiter_scatter(const Box& box, const TreeView& tree, std::int64_t 
                                             __ATOMIC_RELAXED)) {
         }
       }
+    }
     }
   }
   return pairs;
