@@ -181,10 +181,25 @@ inline double box_box_dist2(const TreeView& t, std::int64_t node, const Group& g
   return d2;
 }
 
+// The candidates of one group in structure-of-arrays form, so the distance loops
+// below vectorise: slot, position and (for the force loop) H^2 of each.
+struct Candidates {
+  std::vector<std::int64_t> j;
+  std::vector<double> x, y, z, H2, r2;
+  void clear() {
+    j.clear();
+    x.clear();
+    y.clear();
+    z.clear();
+    H2.clear();
+  }
+};
+
 // Slots of every leaf that the walk opens for the group: with hmax == nullptr the
-// nodes within R of the group's box, else within max(R, hmax[node]).
+// nodes within R of the group's box, else within max(R, hmax[node]) (then H_s
+// fills H2 too).
 void group_candidates(const TreeView& t, const Box& b, const Group& g, double R, const double* hmax,
-                      std::vector<std::int64_t>& out) {
+                      const double* pos_s, const double* H_s, Candidates& out) {
   out.clear();
   std::int64_t node = 0;
   while (node < t.n_nodes) {
@@ -194,22 +209,55 @@ void group_candidates(const TreeView& t, const Box& b, const Group& g, double R,
       continue;
     }
     if (t.next[node] == node + 1)
-      for (std::int64_t j = t.begin[node]; j < t.end[node]; ++j) out.push_back(j);
+      for (std::int64_t j = t.begin[node]; j < t.end[node]; ++j) {
+        out.j.push_back(j);
+        out.x.push_back(pos_s[3 * j]);
+        out.y.push_back(pos_s[3 * j + 1]);
+        out.z.push_back(pos_s[3 * j + 2]);
+        if (H_s) out.H2.push_back(H_s[j] * H_s[j]);
+      }
     ++node;
+  }
+  out.r2.resize(out.j.size());
+}
+
+// Branch-free minimum image of one component (|d| < L assumed).
+inline double min_image(double d, double L, double hL) {
+  return d - L * static_cast<double>(d > hL) + L * static_cast<double>(d < -hL);
+}
+
+// Squared distances from x to every candidate into c.r2 (a loop the compiler vectorises).
+void candidate_r2(const Box& b, Candidates& c, const double* x) {
+  const std::size_t n = c.j.size();
+  double* r2 = c.r2.data();
+  const double *cx = c.x.data(), *cy = c.y.data(), *cz = c.z.data();
+  if (b.periodic) {
+    const double Lx = b.L[0], Ly = b.L[1], Lz = b.L[2];
+    const double hx = 0.5 * Lx, hy = 0.5 * Ly, hz = 0.5 * Lz;
+    for (std::size_t k = 0; k < n; ++k) {
+      const double dx = min_image(x[0] - cx[k], Lx, hx);
+      const double dy = min_image(x[1] - cy[k], Ly, hy);
+      const double dz = min_image(x[2] - cz[k], Lz, hz);
+      r2[k] = dx * dx + dy * dy + dz * dz;
+    }
+  } else {
+    for (std::size_t k = 0; k < n; ++k) {
+      const double dx = x[0] - cx[k], dy = x[1] - cy[k], dz = x[2] - cz[k];
+      r2[k] = dx * dx + dy * dy + dz * dz;
+    }
   }
 }
 
 // From the group's candidates, the neighbours of x within R (strictly r < R).
-void filter(const Box& b, const double* pos_s, const std::vector<std::int64_t>& cand, const double* x,
-            double R, std::vector<Ngb>& out) {
+void filter(const Box& b, Candidates& c, const double* x, double R, std::vector<Ngb>& out) {
   out.clear();
+  candidate_r2(b, c, x);
   const double R2 = R * R;
-  for (const std::int64_t j : cand) {
-    const double dx = wrap_delta(x[0] - pos_s[3 * j], b, 0);
-    const double dy = wrap_delta(x[1] - pos_s[3 * j + 1], b, 1);
-    const double dz = wrap_delta(x[2] - pos_s[3 * j + 2], b, 2);
-    const double r2 = dx * dx + dy * dy + dz * dz;
-    if (r2 < R2) out.push_back({j, dx, dy, dz, r2});
+  const std::size_t n = c.j.size();
+  for (std::size_t k = 0; k < n; ++k) {
+    if (c.r2[k] >= R2) continue;
+    out.push_back({c.j[k], wrap_delta(x[0] - c.x[k], b, 0), wrap_delta(x[1] - c.y[k], b, 1),
+                   wrap_delta(x[2] - c.z[k], b, 2), c.r2[k]});
   }
 }
 
@@ -255,9 +303,8 @@ std::int64_t density(const DensityParams& p, const TreeView& tree, std::int64_t 
 #endif
   {
     std::vector<Ngb> list;
-    std::vector<std::int64_t> cand;
+    Candidates cand;
     list.reserve(256);
-    cand.reserve(1024);
 #if defined(CODES_HAVE_OPENMP)
 #pragma omp for schedule(dynamic, 4)
 #endif
@@ -265,7 +312,7 @@ std::int64_t density(const DensityParams& p, const TreeView& tree, std::int64_t 
     const Group& grp = groups[gi];
     double Rg = 0;
     for (std::int64_t t = grp.t0; t < grp.t1; ++t) Rg = std::max(Rg, radius[t]);
-    group_candidates(tree, p.box, grp, Rg, nullptr, cand);
+    group_candidates(tree, p.box, grp, Rg, nullptr, pos_s, nullptr, cand);
     for (std::int64_t t = grp.t0; t < grp.t1; ++t) {
       const std::int64_t i = tslot[t];
       const double* x = pos_s + 3 * i;
@@ -273,7 +320,7 @@ std::int64_t density(const DensityParams& p, const TreeView& tree, std::int64_t 
       const double target = p.n_ngb * mi;
       double H = H_io[t];
       double R = radius[t];
-      filter(p.box, pos_s, cand, x, R, list);
+      filter(p.box, cand, x, R, list);
       double lo = 0, hi = HUGE_VAL;
       double rho = 0, drho = 0;
       std::int64_t count = 0;
@@ -372,8 +419,8 @@ std::int64_t force(const ForceParams& p, const TreeView& tree, std::int64_t m,
 #pragma omp parallel num_threads(n_threads(p.threads)) reduction(+ : pairs)
 #endif
   {
-  std::vector<std::int64_t> cand;
-  cand.reserve(2048);
+  Candidates cand;
+  std::vector<std::int64_t> near;
 #if defined(CODES_HAVE_OPENMP)
 #pragma omp for schedule(dynamic, 4)
 #endif
@@ -381,7 +428,7 @@ std::int64_t force(const ForceParams& p, const TreeView& tree, std::int64_t m,
     const Group& grp = groups[gi];
     double Rg = 0;
     for (std::int64_t t = grp.t0; t < grp.t1; ++t) Rg = std::max(Rg, radius[t]);
-    group_candidates(tree, b, grp, Rg, tree.hmax, cand);
+    group_candidates(tree, b, grp, Rg, tree.hmax, pos_s, H_s, cand);
   for (std::int64_t t = grp.t0; t < grp.t1; ++t) {
     const std::int64_t i = tslot[t];
     const double* x = pos_s + 3 * i;
@@ -389,14 +436,19 @@ std::int64_t force(const ForceParams& p, const TreeView& tree, std::int64_t m,
     const double Hi = H_s[i], Ai = A_s[i], ci = c_s[i], rhoi = rho_s[i], bi = bal_s[i];
     double ax = 0, ay = 0, az = 0, du = 0, vs = 2.0 * ci;
     {
-      for (const std::int64_t j : cand) {
+      candidate_r2(b, cand, x);
+      near.clear();
+      const double Hi2 = Hi * Hi;
+      for (std::size_t k = 0; k < cand.j.size(); ++k)
+        if (cand.r2[k] < Hi2 || cand.r2[k] < cand.H2[k]) near.push_back(static_cast<std::int64_t>(k));
+      for (const std::int64_t k : near) {
+        const std::int64_t j = cand.j[k];
         if (j == i) continue;
-        const double dx = wrap_delta(x[0] - pos_s[3 * j], b, 0);
-        const double dy = wrap_delta(x[1] - pos_s[3 * j + 1], b, 1);
-        const double dz = wrap_delta(x[2] - pos_s[3 * j + 2], b, 2);
-        const double r2 = dx * dx + dy * dy + dz * dz;
+        const double dx = wrap_delta(x[0] - cand.x[k], b, 0);
+        const double dy = wrap_delta(x[1] - cand.y[k], b, 1);
+        const double dz = wrap_delta(x[2] - cand.z[k], b, 2);
+        const double r2 = cand.r2[k];
         const double Hj = H_s[j];
-        if (r2 >= Hi * Hi && r2 >= Hj * Hj) continue;
         ++pairs;
         const double r = std::sqrt(r2);
         if (r == 0.0) continue;  // coincident pair: no direction, no force (W' = 0 at r = 0)
@@ -517,7 +569,7 @@ std::int64_t limiter_scatter(const Box& box, const TreeView& tree, std::int64_t 
 #endif
   {
     std::vector<Ngb> list;
-    std::vector<std::int64_t> cand;
+    Candidates cand;
 #if defined(CODES_HAVE_OPENMP)
 #pragma omp for schedule(dynamic, 4)
 #endif
@@ -525,10 +577,10 @@ std::int64_t limiter_scatter(const Box& box, const TreeView& tree, std::int64_t 
     const Group& grp = groups[gi];
     double Rg = 0;
     for (std::int64_t t = grp.t0; t < grp.t1; ++t) Rg = std::max(Rg, radius[t]);
-    group_candidates(tree, box, grp, Rg, nullptr, cand);
+    group_candidates(tree, box, grp, Rg, nullptr, pos_s, nullptr, cand);
     for (std::int64_t t = grp.t0; t < grp.t1; ++t) {
       const std::int64_t i = tslot[t];
-      filter(box, pos_s, cand, pos_s + 3 * i, H_s[i], list);
+      filter(box, cand, pos_s + 3 * i, H_s[i], list);
       pairs += static_cast<std::int64_t>(list.size());
       const std::int64_t L = level[t];
       for (const Ngb& n : list) {
