@@ -559,7 +559,11 @@ class SPH(HydroCode):
         L = p.max_level
         n = len(self._level)
         t_now = self._origin + T_now * self._tick if t_float is None else t_float
-        if self._since_build >= n:
+        # Rebuild the tree (Morton order drifts as particles move) once per ~N particle
+        # steps, preferably on a big step whose cost hides it; small steps only
+        # refresh the node boxes, O(N) but cheap.
+        big = len(act) >= n // 4
+        if (big and self._since_build >= n // 2) or self._since_build >= 2 * n:
             self._build_tree(t_now)
         else:
             self._predict(t_now)
