@@ -650,17 +650,17 @@ class SPH(HydroCode):
         maxlev = None
         if p.limiter:
             t0 = _time.perf_counter()
-            maxlev = np.full(n, -1, dtype=np.int64)
             # only a target more than limiter_levels below the longest step anywhere can
             # wake a neighbour: the others skip the walk (a uniform full step skips all)
             longest = min(int(self._level.min()), int(k_new.min()))
             lim = np.flatnonzero(k_new - p.limiter_levels > longest)
             if lim.size:
+                maxlev = np.full(n, -1, dtype=np.int64)
                 c.interactions += _core.sph_limiter_scatter(
                     self._periodic, self._box, self._threads(lim.size, SERIAL_BELOW_ACTIVE), tr["begin"], tr["end"],
                     tr["next"], self._lo, self._hi, np.ascontiguousarray(slots[lim]),
                     np.ascontiguousarray(k_new[lim]), self._pos_s, self._H_s, maxlev)
-            k_new = np.maximum(k_new, maxlev[slots] - p.limiter_levels)
+                k_new = np.maximum(k_new, maxlev[slots] - p.limiter_levels)
             self._check_levels(k_new, act, t_now)
             c.seconds_limiter += _time.perf_counter() - t0
 

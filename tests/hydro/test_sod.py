@@ -73,11 +73,11 @@ def test_strong_shock_pressure_ratio_1e5_is_stable():
     # the shock has formed where the exact solution has it: the compressed shell's
     # density peak lies within 2 smoothing lengths of the exact shock position
     sol = riemann((1.0, 0.0, 1000.0), (1.0, 0.0, 0.01), gamma)
-    xs = np.linspace(x0, 1.9, 4000)
+    xs = np.linspace(x0, 1.5, 4000)
     rho_exact = sol.sample(xs, t, x0)[0]
     x_shock = xs[np.flatnonzero(rho_exact > 1.01)[-1]]
     x = code.particles.raw("position")[:, 0]
-    right_half = (x > x0) & (x < 1.9)
+    right_half = (x > x0) & (x < 1.5)  # the mirrored shock from x = 2 is near 1.72
     x_peak = x[right_half][np.argmax(code.particles.raw("rho")[right_half])]
     h = np.median(code.particles.raw("h"))
     assert abs(x_peak - x_shock) < 4 * h

@@ -210,6 +210,17 @@ void group_candidates(const TreeView& t, const Box& b, const Group& g, double R,
     }
     if (t.next[node] == node + 1)
       for (std::int64_t j = t.begin[node]; j < t.end[node]; ++j) {
+        // keep only particles within reach of the group's box: the leaves overhang
+        // the swept volume, so this cuts the per-target loops below ~3x
+        double d2 = 0;
+        for (int k = 0; k < 3; ++k) {
+          double d = std::fabs(pos_s[3 * j + k] - 0.5 * (g.lo[k] + g.hi[k]));
+          if (b.periodic && d > 0.5 * b.L[k]) d = b.L[k] - d;
+          d -= 0.5 * (g.hi[k] - g.lo[k]);
+          if (d > 0) d2 += d * d;
+        }
+        const double Rj = H_s ? std::max(R, H_s[j]) : R;
+        if (d2 >= Rj * Rj) continue;
         out.j.push_back(j);
         out.x.push_back(pos_s[3 * j]);
         out.y.push_back(pos_s[3 * j + 1]);
