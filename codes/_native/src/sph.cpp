@@ -60,15 +60,6 @@ inline void shape(Kernel k, double q, double& w, double& dw) {
   }
 }
 
-// dW/dr at separation r for support H (0 for r >= H).
-inline double dWdr(Kernel k, double r, double H) {
-  if (r >= H) return 0.0;
-  double w, dw;
-  shape(k, r / H, w, dw);
-  const double Hinv = 1.0 / H;
-  return sigma(k) * dw * Hinv * Hinv * Hinv * Hinv;
-}
-
 inline double wrap_delta(double d, const Box& b, int k) {
   if (!b.periodic) return d;
   const double L = b.L[k];
@@ -127,7 +118,7 @@ void gather(const TreeView& t, const Box& b, const double* pos_s, const double* 
 // "grouped" walk; GADGET-4 and SWIFT do the same with cells), so a full step
 // walks the tree once per ~16 particles instead of once per particle.
 constexpr std::int64_t group_max = 16;
-constexpr double group_extent = 0.5;
+constexpr double group_extent = 1.0;
 
 struct Group {
   std::int64_t t0, t1;   // targets [t0, t1)
@@ -237,7 +228,12 @@ inline double min_image(double d, double L, double hL) {
   return d - L * static_cast<double>(d > hL) + L * static_cast<double>(d < -hL);
 }
 
-// Squared distances from x to every candidate into c.r2 (a loop the compiler vectorises).
+// Squared distances from x to every candidate into c.r2: a loop the compiler
+// vectorises, compiled for AVX-512, AVX2 and baseline x86-64 and chosen at load
+// time (GCC function multiversioning), so the default build stays portable.
+#if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__)
+__attribute__((target_clones("avx512f", "avx2", "default")))
+#endif
 void candidate_r2(const Box& b, Candidates& c, const double* x) {
   const std::size_t n = c.j.size();
   double* r2 = c.r2.data();
@@ -415,12 +411,41 @@ std::int64_t density(const DensityParams& p, const TreeView& tree, std::int64_t 
   return pairs;
 }
 
-std::int64_t force(const ForceParams& p, const TreeView& tree, std::int64_t m,
-                   const std::int64_t* tslot, const double* pos_s, const double* vel_s,
-                   const double* mass_s, const double* H_s, const double* rho_s,
-                   const double* A_s, const double* c_s, const double* bal_s, double* acc,
-                   double* dudt, double* vsig) {
+namespace {
+
+// dw/dq of kernel K on 0 <= q < 1 (the force loop needs only the derivative).
+template <Kernel K>
+inline double dshape(double q) {
+  if constexpr (K == Kernel::cubic) {
+    if (q < 0.5) return -12.0 * q + 18.0 * q * q;
+    const double t = 1.0 - q;
+    return -6.0 * t * t;
+  } else if constexpr (K == Kernel::wendland_c2) {
+    const double t = 1.0 - q;
+    return -20.0 * q * t * t * t;
+  } else {
+    const double t = 1.0 - q, t2 = t * t;
+    return -56.0 / 3.0 * q * t2 * t2 * t * (1.0 + 5.0 * q);
+  }
+}
+
+// dW/dr for support H given 1/H (0 outside the support).
+template <Kernel K>
+inline double dWdr_inv(double r, double Hinv, double s) {
+  const double q = r * Hinv;
+  if (q >= 1.0) return 0.0;
+  const double H2 = Hinv * Hinv;
+  return s * dshape<K>(q) * H2 * H2;
+}
+
+template <Kernel K>
+std::int64_t force_impl(const ForceParams& p, const TreeView& tree, std::int64_t m,
+                        const std::int64_t* tslot, const double* pos_s, const double* vel_s,
+                        const double* mass_s, const double* H_s, const double* rho_s,
+                        const double* A_s, const double* c_s, const double* bal_s, double* acc,
+                        double* dudt, double* vsig) {
   const Box& b = p.box;
+  const double s = sigma(K);
   std::int64_t pairs = 0;
   std::vector<double> radius(static_cast<std::size_t>(m));
   for (std::int64_t t = 0; t < m; ++t) radius[t] = H_s[tslot[t]];
@@ -430,74 +455,92 @@ std::int64_t force(const ForceParams& p, const TreeView& tree, std::int64_t m,
 #pragma omp parallel num_threads(n_threads(p.threads)) reduction(+ : pairs)
 #endif
   {
-  Candidates cand;
-  std::vector<std::int64_t> near;
+    Candidates cand;
+    std::vector<std::int64_t> near;
 #if defined(CODES_HAVE_OPENMP)
 #pragma omp for schedule(dynamic, 4)
 #endif
-  for (std::int64_t gi = 0; gi < n_groups; ++gi) {
-    const Group& grp = groups[gi];
-    double Rg = 0;
-    for (std::int64_t t = grp.t0; t < grp.t1; ++t) Rg = std::max(Rg, radius[t]);
-    group_candidates(tree, b, grp, Rg, tree.hmax, pos_s, H_s, cand);
-  for (std::int64_t t = grp.t0; t < grp.t1; ++t) {
-    const std::int64_t i = tslot[t];
-    const double* x = pos_s + 3 * i;
-    const double* vi = vel_s + 3 * i;
-    const double Hi = H_s[i], Ai = A_s[i], ci = c_s[i], rhoi = rho_s[i], bi = bal_s[i];
-    double ax = 0, ay = 0, az = 0, du = 0, vs = 2.0 * ci;
-    {
-      candidate_r2(b, cand, x);
-      near.clear();
-      const double Hi2 = Hi * Hi;
-      for (std::size_t k = 0; k < cand.j.size(); ++k)
-        if (cand.r2[k] < Hi2 || cand.r2[k] < cand.H2[k]) near.push_back(static_cast<std::int64_t>(k));
-      for (const std::int64_t k : near) {
-        const std::int64_t j = cand.j[k];
-        if (j == i) continue;
-        const double dx = wrap_delta(x[0] - cand.x[k], b, 0);
-        const double dy = wrap_delta(x[1] - cand.y[k], b, 1);
-        const double dz = wrap_delta(x[2] - cand.z[k], b, 2);
-        const double r2 = cand.r2[k];
-        const double Hj = H_s[j];
-        ++pairs;
-        const double r = std::sqrt(r2);
-        if (r == 0.0) continue;  // coincident pair: no direction, no force (W' = 0 at r = 0)
-        const double rinv = 1.0 / r;
-        const double Fi = dWdr(p.kernel, r, Hi), Fj = dWdr(p.kernel, r, Hj);
-        const double vx = vi[0] - vel_s[3 * j], vy = vi[1] - vel_s[3 * j + 1],
-                     vz = vi[2] - vel_s[3 * j + 2];
-        const double w = (vx * dx + vy * dy + vz * dz) * rinv;  // v_ij . r_ij / r
-        const double mj = mass_s[j];
-        // grad-h pressure term: -m_j (A_i F_i + A_j F_j) r_hat (SH02 eq. 7)
-        double fr = -mj * (Ai * Fi + A_s[j] * Fj);
-        // du_i/dt = A_i sum_j m_j v_ij . r_hat F_i (Price 2012 eq. 40 with omega)
-        du += mj * Ai * Fi * w;
-        const double cj = c_s[j];
-        double sig = ci + cj;
-        if (w < 0) {
-          sig -= 3.0 * w;  // Monaghan 1997 signal velocity
-          // Pi_ij = -alpha/2 v_sig w / rho_bar, Balsara-limited (Springel 2005 eq. 14)
-          const double Pi = -p.alpha * 0.5 * sig * w / (0.5 * (rhoi + rho_s[j])) * 0.5 * (bi + bal_s[j]);
-          const double Fbar = 0.5 * (Fi + Fj);
-          fr -= mj * Pi * Fbar;
-          du += 0.5 * mj * Pi * Fbar * w;
+    for (std::int64_t gi = 0; gi < n_groups; ++gi) {
+      const Group& grp = groups[gi];
+      double Rg = 0;
+      for (std::int64_t t = grp.t0; t < grp.t1; ++t) Rg = std::max(Rg, radius[t]);
+      group_candidates(tree, b, grp, Rg, tree.hmax, pos_s, H_s, cand);
+      for (std::int64_t t = grp.t0; t < grp.t1; ++t) {
+        const std::int64_t i = tslot[t];
+        const double* x = pos_s + 3 * i;
+        const double* vi = vel_s + 3 * i;
+        const double Hi = H_s[i], Ai = A_s[i], ci = c_s[i], rhoi = rho_s[i], bi = bal_s[i];
+        const double Hinv_i = 1.0 / Hi;
+        double ax = 0, ay = 0, az = 0, du = 0, vs = 2.0 * ci;
+        candidate_r2(b, cand, x);
+        near.clear();
+        const double Hi2 = Hi * Hi;
+        for (std::size_t k = 0; k < cand.j.size(); ++k)
+          if (cand.r2[k] < Hi2 || cand.r2[k] < cand.H2[k]) near.push_back(static_cast<std::int64_t>(k));
+        for (const std::int64_t k : near) {
+          const std::int64_t j = cand.j[k];
+          if (j == i) continue;
+          const double r2 = cand.r2[k];
+          ++pairs;
+          if (r2 == 0.0) continue;  // coincident pair: no direction, no force (W' = 0 at r = 0)
+          const double dx = wrap_delta(x[0] - cand.x[k], b, 0);
+          const double dy = wrap_delta(x[1] - cand.y[k], b, 1);
+          const double dz = wrap_delta(x[2] - cand.z[k], b, 2);
+          const double r = std::sqrt(r2);
+          const double rinv = 1.0 / r;
+          const double Fi = dWdr_inv<K>(r, Hinv_i, s), Fj = dWdr_inv<K>(r, 1.0 / H_s[j], s);
+          const double vx = vi[0] - vel_s[3 * j], vy = vi[1] - vel_s[3 * j + 1],
+                       vz = vi[2] - vel_s[3 * j + 2];
+          const double w = (vx * dx + vy * dy + vz * dz) * rinv;  // v_ij . r_ij / r
+          const double mj = mass_s[j];
+          // grad-h pressure term: -m_j (A_i F_i + A_j F_j) r_hat (SH02 eq. 7)
+          double fr = -mj * (Ai * Fi + A_s[j] * Fj);
+          // du_i/dt = A_i sum_j m_j v_ij . r_hat F_i (Price 2012 eq. 40 with omega)
+          du += mj * Ai * Fi * w;
+          double sig = ci + c_s[j];
+          if (w < 0) {
+            sig -= 3.0 * w;  // Monaghan 1997 signal velocity
+            // Pi_ij = -alpha/2 v_sig w / rho_bar, Balsara-limited (Springel 2005 eq. 14)
+            const double Pi =
+                -p.alpha * 0.5 * sig * w / (0.5 * (rhoi + rho_s[j])) * 0.5 * (bi + bal_s[j]);
+            const double Fbar = 0.5 * (Fi + Fj);
+            fr -= mj * Pi * Fbar;
+            du += 0.5 * mj * Pi * Fbar * w;
+          }
+          if (sig > vs) vs = sig;
+          ax += fr * dx * rinv;
+          ay += fr * dy * rinv;
+          az += fr * dz * rinv;
         }
-        if (sig > vs) vs = sig;
-        ax += fr * dx * rinv;
-        ay += fr * dy * rinv;
-        az += fr * dz * rinv;
+        acc[3 * t] = ax;
+        acc[3 * t + 1] = ay;
+        acc[3 * t + 2] = az;
+        dudt[t] = du;
+        vsig[t] = vs;
       }
     }
-    acc[3 * t] = ax;
-    acc[3 * t + 1] = ay;
-    acc[3 * t + 2] = az;
-    dudt[t] = du;
-    vsig[t] = vs;
-  }
-  }
   }
   return pairs;
+}
+
+}  // namespace
+
+std::int64_t force(const ForceParams& p, const TreeView& tree, std::int64_t m,
+                   const std::int64_t* tslot, const double* pos_s, const double* vel_s,
+                   const double* mass_s, const double* H_s, const double* rho_s,
+                   const double* A_s, const double* c_s, const double* bal_s, double* acc,
+                   double* dudt, double* vsig) {
+  switch (p.kernel) {  // one instantiation per kernel: no switch in the pair loop
+    case Kernel::cubic:
+      return force_impl<Kernel::cubic>(p, tree, m, tslot, pos_s, vel_s, mass_s, H_s, rho_s, A_s, c_s,
+                                       bal_s, acc, dudt, vsig);
+    case Kernel::wendland_c2:
+      return force_impl<Kernel::wendland_c2>(p, tree, m, tslot, pos_s, vel_s, mass_s, H_s, rho_s, A_s,
+                                             c_s, bal_s, acc, dudt, vsig);
+    default:
+      return force_impl<Kernel::wendland_c4>(p, tree, m, tslot, pos_s, vel_s, mass_s, H_s, rho_s, A_s,
+                                             c_s, bal_s, acc, dudt, vsig);
+  }
 }
 
 std::int64_t predict(const PredictParams& p, std::int64_t n, const std::int64_t* order, double t,
