@@ -52,15 +52,19 @@ def _best(code, act, repeats):
     return min(runs, key=lambda r: r["wall"])
 
 
-def _pysph_line(n_side: int, seed: int) -> str:
+def _pysph_line(n_side: int, seed: int, ours: dict) -> str:
+    """PySPH's GasDScheme density + force on the same lattice, 2 threads, next to ours."""
     try:
         from . import peers  # written alongside; absent on some branches
     except ImportError:
-        return "PySPH: bridge.peers is not available in this tree; no PySPH comparison in this run"
+        return "PySPH: bridge.peers is not in this tree; no PySPH comparison in this run"
     if not peers.available().get("pysph"):
-        return "PySPH: not installed here; no PySPH comparison in this run (target: >= 1e6 updates/s on 2 threads)"
-    t = peers.pysph_density_force_step(n_side=n_side, seed=seed)
-    return f"PySPH equivalent scheme, N = {n_side ** 3}: {t:.3f} s per density + force step"
+        return "PySPH: not installed here; no PySPH comparison in this run (target instead: >= 1e6 updates/s on 2 threads)"
+    seconds, ngb = peers.pysph_density_force_step(n_side=n_side, jitter=0.1, threads=2, seed=seed)
+    mine = ours.get((n_side, 2))
+    ratio = f", this code {seconds / mine:.2f}x faster" if mine else ""
+    return (f"PySPH GasDScheme, N = {n_side ** 3}, 2 threads: {seconds:.3f} s per density + force evaluation "
+            f"({n_side ** 3 / seconds:.3e} updates/s, {ngb:.1f} neighbours){ratio}")
 
 
 def bench_sph(sides=(22, 46, 100), threads=(1, 2), seed: int = 7, repeats: int = 3) -> str:
@@ -75,13 +79,15 @@ def bench_sph(sides=(22, 46, 100), threads=(1, 2), seed: int = 7, repeats: int =
         f"{'updates/s':>10} {'1% s':>8} {'1%/full':>7} {'0.1% s':>8} {'0.1%/full':>9} {'0.1% O(N) s':>11}",
     ]
     rng = np.random.default_rng(seed)
+    ours = {}  # (side, threads) -> seconds in density + force of the full step
     for side in sides:
         n = side**3
         for th in threads:
             code = _setup(side, th, seed)
             everyone = np.arange(n, dtype=np.int64)
             full = _best(code, everyone, repeats if n <= 200_000 else 1)
-            rate = n / (full["seconds_density"] + full["seconds_force"])
+            ours[(side, th)] = full["seconds_density"] + full["seconds_force"]
+            rate = n / ours[(side, th)]
             frac = {}
             for f in (0.01, 0.001):
                 act = np.sort(rng.choice(n, max(1, int(f * n)), replace=False)).astype(np.int64)
@@ -102,6 +108,6 @@ def bench_sph(sides=(22, 46, 100), threads=(1, 2), seed: int = 7, repeats: int =
         "predictor, node boxes and h_max); updates/s = N / (density + force seconds). O(N) s: predictor + tree",
         "refresh inside the full step. x%/full: wall time of a step with x% of N active over the full step;",
         "0.1% O(N) s: the part of that step not in density, force or limiter (predictor, node boxes, h_max, NumPy).",
-        _pysph_line(sides[min(1, len(sides) - 1)], seed),
+        _pysph_line(sides[min(1, len(sides) - 1)], seed, ours),
     ]
     return "\n".join(lines)
