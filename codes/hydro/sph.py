@@ -43,10 +43,10 @@ __all__ = ["SPH", "SPHCounters"]
 
 LEAF_SIZE = 16  # particles per tree leaf: walks touch ~n_ngb / 16 leaves
 # Below these sizes a loop runs on one thread: an OpenMP fork/join costs more than
-# the work there (measured: on a loaded 2-core VM two threads made a 3240-particle
-# shock tube 3.5x slower than one).
+# the work there (measured on the loaded 2-core VM: two threads made a 3240-particle
+# shock tube 3.5x slower than one, and a 512-particle step took 46 ms instead of 2).
 SERIAL_BELOW_N = 50_000  # O(N) passes (predictor, node boxes, h_max)
-SERIAL_BELOW_ACTIVE = 256  # density / force / limiter targets
+SERIAL_BELOW_ACTIVE = 4096  # density / force / limiter targets
 GATHER_FIELDS = ("position", "velocity", "u", "h", "rho")
 
 
