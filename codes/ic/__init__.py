@@ -1,6 +1,7 @@
 """Initial conditions (N-body units unless a converter is given)."""
 
+from .glass import glass
 from .lattice import lattice, shock_tube, smoothing_guess
 from .plummer import plummer, plummer_potential
 
-__all__ = ["plummer", "plummer_potential", "lattice", "shock_tube", "smoothing_guess"]
+__all__ = ["plummer", "plummer_potential", "lattice", "shock_tube", "smoothing_guess", "glass"]

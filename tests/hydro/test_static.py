@@ -33,3 +33,18 @@ def test_isothermal_lattice_stays_static():
     code.evolve_model(0.5)
     assert np.abs(code.particles.raw("velocity")).max() < tol("sph.static_v_over_c")
     assert np.all(code.particles.raw("u") == 0.0)
+
+
+def test_glass_relaxes_and_stays_quasi_static():
+    from codes.ic import glass
+
+    rough = glass(2000, steps=20, seed=1)
+    g = glass(2000, steps=80, seed=1)
+    assert g.raw("rho").std() < tol("sph.glass_rho_scatter") < rough.raw("rho").std()
+    code = SPH(timestep=0.02, box=(1.0, 1.0, 1.0))
+    code.particles.add_particles(g)
+    c = np.sqrt(10.0 / 9.0)
+    for t in (0.1, 0.3, 0.6):  # ~ half a sound crossing of the box
+        code.evolve_model(t)
+        v = np.linalg.norm(code.velocities, axis=1) / c
+        assert np.sqrt(np.mean(v**2)) < tol("sph.glass_v_rms") and v.max() < tol("sph.glass_v_max")
