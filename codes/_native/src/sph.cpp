@@ -60,6 +60,29 @@ inline void shape(Kernel k, double q, double& w, double& dw) {
   }
 }
 
+// w(q), w'(q) of kernel K (compile-time choice; the same formulas as shape()).
+template <Kernel K>
+inline void shapeK(double q, double& w, double& dw) {
+  if constexpr (K == Kernel::cubic) {
+    if (q < 0.5) {
+      w = 1.0 - 6.0 * q * q + 6.0 * q * q * q;
+      dw = -12.0 * q + 18.0 * q * q;
+    } else {
+      const double t = 1.0 - q;
+      w = 2.0 * t * t * t;
+      dw = -6.0 * t * t;
+    }
+  } else if constexpr (K == Kernel::wendland_c2) {
+    const double t = 1.0 - q, t3 = t * t * t;
+    w = t3 * t * (1.0 + 4.0 * q);
+    dw = -20.0 * q * t3;
+  } else {
+    const double t = 1.0 - q, t2 = t * t, t5 = t2 * t2 * t;
+    w = t5 * t * (1.0 + 6.0 * q + 35.0 / 3.0 * q * q);
+    dw = -56.0 / 3.0 * q * t5 * (1.0 + 5.0 * q);
+  }
+}
+
 inline double wrap_delta(double d, const Box& b, int k) {
   if (!b.periodic) return d;
   const double L = b.L[k];
@@ -84,12 +107,12 @@ inline double box_dist2(const TreeView& t, std::int64_t node, const double* x, c
 
 struct Ngb {
   std::int64_t j;
-  double dx, dy, dz, r2;
+  double dx, dy, dz, r2, r, m;  // separation x_i - x_j, its square and length, m_j
 };
 
 // Gather every slot within radius R of x (strictly r < R) into out.
-void gather(const TreeView& t, const Box& b, const double* pos_s, const double* x, double R,
-            std::vector<Ngb>& out) {
+void gather(const TreeView& t, const Box& b, const double* pos_s, const double* mass_s, const double* x,
+            double R, std::vector<Ngb>& out) {
   out.clear();
   const double R2 = R * R;
   std::int64_t node = 0;
@@ -104,7 +127,7 @@ void gather(const TreeView& t, const Box& b, const double* pos_s, const double* 
         const double dy = wrap_delta(x[1] - pos_s[3 * j + 1], b, 1);
         const double dz = wrap_delta(x[2] - pos_s[3 * j + 2], b, 2);
         const double r2 = dx * dx + dy * dy + dz * dz;
-        if (r2 < R2) out.push_back({j, dx, dy, dz, r2});
+        if (r2 < R2) out.push_back({j, dx, dy, dz, r2, std::sqrt(r2), mass_s[j]});
       }
     }
     ++node;  // after a leaf next[node] == node + 1; after opening, the first child
@@ -255,8 +278,10 @@ void candidate_r2(const Box& b, Candidates& c, const double* x) {
   }
 }
 
-// From the group's candidates, the neighbours of x within R (strictly r < R).
-void filter(const Box& b, Candidates& c, const double* x, double R, std::vector<Ngb>& out) {
+// From the group's candidates, the neighbours of x within R (strictly r < R); mass_s may be
+// nullptr (then m = 0: the limiter needs no masses).
+void filter(const Box& b, Candidates& c, const double* mass_s, const double* x, double R,
+            std::vector<Ngb>& out) {
   out.clear();
   candidate_r2(b, c, x);
   const double R2 = R * R;
@@ -264,7 +289,7 @@ void filter(const Box& b, Candidates& c, const double* x, double R, std::vector<
   for (std::size_t k = 0; k < n; ++k) {
     if (c.r2[k] >= R2) continue;
     out.push_back({c.j[k], wrap_delta(x[0] - c.x[k], b, 0), wrap_delta(x[1] - c.y[k], b, 1),
-                   wrap_delta(x[2] - c.z[k], b, 2), c.r2[k]});
+                   wrap_delta(x[2] - c.z[k], b, 2), c.r2[k], std::sqrt(c.r2[k]), mass_s ? mass_s[c.j[k]] : 0.0});
   }
 }
 
@@ -287,11 +312,14 @@ void kernel_eval(Kernel k, std::int64_t n, const double* r, double H, double* w,
   }
 }
 
-std::int64_t density(const DensityParams& p, const TreeView& tree, std::int64_t m,
-                     const std::int64_t* tslot, const double* pos_s, const double* vel_s,
-                     const double* mass_s, double* H_io, double* rho_out, double* omega_out,
-                     double* divv_out, double* curl_out, std::int64_t* n_inside, int* status) {
-  const double s = sigma(p.kernel);
+namespace {
+
+template <Kernel K>
+std::int64_t density_impl(const DensityParams& p, const TreeView& tree, std::int64_t m,
+                          const std::int64_t* tslot, const double* pos_s, const double* vel_s,
+                          const double* mass_s, double* H_io, double* rho_out, double* omega_out,
+                          double* divv_out, double* curl_out, std::int64_t* n_inside, int* status) {
+  const double s = sigma(K);
   const double four_pi_3 = 4.0 * pi / 3.0;
   double Lmin = 0;
   if (p.box.periodic) Lmin = std::min({p.box.L[0], p.box.L[1], p.box.L[2]});
@@ -327,7 +355,7 @@ std::int64_t density(const DensityParams& p, const TreeView& tree, std::int64_t 
       const double target = p.n_ngb * mi;
       double H = H_io[t];
       double R = radius[t];
-      filter(p.box, cand, x, R, list);
+      filter(p.box, cand, mass_s, x, R, list);
       double lo = 0, hi = HUGE_VAL;
       double rho = 0, drho = 0;
       std::int64_t count = 0;
@@ -340,12 +368,11 @@ std::int64_t density(const DensityParams& p, const TreeView& tree, std::int64_t 
         count = 0;
         for (const Ngb& n : list) {
           if (n.r2 >= H2) continue;
-          const double q = std::sqrt(n.r2) * Hinv;
+          const double q = n.r * Hinv;
           double w, dw;
-          shape(p.kernel, q, w, dw);
-          const double mj = mass_s[n.j];
-          rho += mj * w;
-          drho -= mj * (3.0 * w + q * dw);
+          shapeK<K>(q, w, dw);
+          rho += n.m * w;
+          drho -= n.m * (3.0 * w + q * dw);
           ++count;
         }
         pairs += static_cast<std::int64_t>(list.size());
@@ -373,7 +400,7 @@ std::int64_t density(const DensityParams& p, const TreeView& tree, std::int64_t 
         if (Hn > R) {
           R = 1.25 * Hn;  // outside the group's candidates: this particle walks alone
           if (p.box.periodic) R = std::min(R, 0.5 * Lmin);
-          gather(tree, p.box, pos_s, x, R, list);
+          gather(tree, p.box, pos_s, mass_s, x, R, list);
         }
         H = Hn;
       }
@@ -386,10 +413,10 @@ std::int64_t density(const DensityParams& p, const TreeView& tree, std::int64_t 
       const double* vi = vel_s + 3 * i;
       for (const Ngb& n : list) {
         if (n.r2 >= H2 || n.j == i) continue;
-        const double r = std::sqrt(n.r2);
+        const double r = n.r;
         double w, dw;
-        shape(p.kernel, r * Hinv, w, dw);
-        const double g = mass_s[n.j] * s * dw * H4 / r;  // m_j dW/dr / r
+        shapeK<K>(r * Hinv, w, dw);
+        const double g = n.m * s * dw * H4 / r;  // m_j dW/dr / r
         const double vx = vi[0] - vel_s[3 * n.j], vy = vi[1] - vel_s[3 * n.j + 1],
                      vz = vi[2] - vel_s[3 * n.j + 2];
         dv += g * (vx * n.dx + vy * n.dy + vz * n.dz);
@@ -409,6 +436,25 @@ std::int64_t density(const DensityParams& p, const TreeView& tree, std::int64_t 
     }
   }
   return pairs;
+}
+
+}  // namespace
+
+std::int64_t density(const DensityParams& p, const TreeView& tree, std::int64_t m,
+                     const std::int64_t* tslot, const double* pos_s, const double* vel_s,
+                     const double* mass_s, double* H_io, double* rho_out, double* omega_out,
+                     double* divv_out, double* curl_out, std::int64_t* n_inside, int* status) {
+  switch (p.kernel) {  // one instantiation per kernel: no switch in the pair loops
+    case Kernel::cubic:
+      return density_impl<Kernel::cubic>(p, tree, m, tslot, pos_s, vel_s, mass_s, H_io, rho_out, omega_out,
+                                         divv_out, curl_out, n_inside, status);
+    case Kernel::wendland_c2:
+      return density_impl<Kernel::wendland_c2>(p, tree, m, tslot, pos_s, vel_s, mass_s, H_io, rho_out,
+                                               omega_out, divv_out, curl_out, n_inside, status);
+    default:
+      return density_impl<Kernel::wendland_c4>(p, tree, m, tslot, pos_s, vel_s, mass_s, H_io, rho_out,
+                                               omega_out, divv_out, curl_out, n_inside, status);
+  }
 }
 
 namespace {
@@ -634,7 +680,7 @@ std::int64_t limiter_scatter(const Box& box, const TreeView& tree, std::int64_t 
     group_candidates(tree, box, grp, Rg, nullptr, pos_s, nullptr, cand);
     for (std::int64_t t = grp.t0; t < grp.t1; ++t) {
       const std::int64_t i = tslot[t];
-      filter(box, cand, pos_s + 3 * i, H_s[i], list);
+      filter(box, cand, nullptr, pos_s + 3 * i, H_s[i], list);
       pairs += static_cast<std::int64_t>(list.size());
       const std::int64_t L = level[t];
       for (const Ngb& n : list) {
