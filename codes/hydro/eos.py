@@ -28,9 +28,6 @@ class IdealGas:
     def sound_speed(self, u):
         return np.sqrt(self.gamma * (self.gamma - 1.0) * np.maximum(u, 0.0))
 
-    def u_from_pressure(self, rho, p):
-        return p / ((self.gamma - 1.0) * rho)
-
 
 @dataclass(frozen=True)
 class Isothermal:

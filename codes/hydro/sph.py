@@ -47,14 +47,13 @@ LEAF_SIZE = 16  # particles per tree leaf: walks touch ~n_ngb / 16 leaves
 # shock tube 3.5x slower than one, and a 512-particle step took 46 ms instead of 2).
 SERIAL_BELOW_N = 50_000  # O(N) passes (predictor, node boxes, h_max)
 SERIAL_BELOW_ACTIVE = 4096  # density / force / limiter targets
-GATHER_FIELDS = ("position", "velocity", "u", "h", "rho")
 
 
 @dataclass
 class SPHCounters:
     """Work and time of one SPH code since it was made (read after any call)."""
 
-    steps: int = 0  # block steps (distinct step-end times)
+    steps: int = 0  # block steps (distinct step ends, and prompt-response re-evaluations)
     particle_steps: int = 0  # particle updates (active particles summed over steps)
     interactions: int = 0  # pair evaluations in density + force + limiter walks
     density_evaluations: int = 0  # particles whose density was computed
@@ -67,15 +66,6 @@ class SPHCounters:
     seconds_predict: float = 0.0  # the O(N) predictor
     seconds_limiter: float = 0.0
     seconds_total: float = 0.0  # everything inside evolve / inject_energy
-
-    # fields the generic code counters have, for tools that read any code's counters
-    @property
-    def evaluations(self) -> int:
-        return self.force_evaluations
-
-    @property
-    def seconds_force_total(self) -> float:
-        return self.seconds_density + self.seconds_force
 
     def as_dict(self) -> dict:
         return {f.name: getattr(self, f.name) for f in fields(self)}
