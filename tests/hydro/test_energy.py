@@ -43,3 +43,16 @@ def test_open_boundaries_conserve_energy_and_momentum():
     assert np.abs(mom).max() < tol("sph.momentum_block") * np.sum(m * np.linalg.norm(code.particles.raw("velocity"), axis=1))
     assert abs(code.kinetic() + code.thermal() - e0) / e0 < tol("sph.energy_vacuum")
     assert code.kinetic() > 0.05 * e0  # it did expand
+
+
+def test_results_do_not_depend_on_the_thread_count():
+    # 17^3 = 4913 particles: above the one-thread threshold, so 2 threads really split
+    # the walk groups; every per-particle sum runs in a fixed order either way.
+    runs = []
+    for threads in (1, 2):
+        p = lattice((17, 17, 17), 1 / 17, u=1.0, perturb=0.4, seed=3)
+        code = SPH(timestep=0.05, box=(1.0, 1.0, 1.0), threads=threads)
+        code.particles.add_particles(p)
+        code.evolve_model(0.05)
+        runs.append({f: code.particles.raw(f).copy() for f in ("position", "velocity", "u", "h", "rho")})
+    assert all(np.array_equal(runs[0][f], runs[1][f]) for f in runs[0])
