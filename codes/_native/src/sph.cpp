@@ -198,23 +198,31 @@ inline double box_box_dist2(const TreeView& t, std::int64_t node, const Group& g
 // The candidates of one group in structure-of-arrays form, so the distance loops
 // below vectorise: slot, position and (for the force loop) H^2 of each.
 struct Candidates {
-  std::vector<std::int64_t> j;
+  std::size_t n = 0;  // valid entries; the vectors are only grown, never shrunk
+  std::vector<std::int64_t> j, keep;
   std::vector<double> x, y, z, H2, r2;
-  void clear() {
-    j.clear();
-    x.clear();
-    y.clear();
-    z.clear();
-    H2.clear();
+  void reserve(std::size_t need) {
+    if (j.size() >= need) return;
+    const std::size_t cap = std::max(need, 2 * j.size());
+    for (auto* v : {&x, &y, &z, &H2, &r2}) v->resize(cap);
+    j.resize(cap);
+    keep.resize(cap);
   }
 };
 
 // Slots of every leaf that the walk opens for the group: with hmax == nullptr the
 // nodes within R of the group's box, else within max(R, hmax[node]) (then H_s
-// fills H2 too).
+// fills H2 too). Of a leaf's particles only those within reach of the group's box
+// are kept (the leaves overhang the swept volume: this cuts the per-target loops
+// ~3x); the store is branch-free (write always, advance the count if kept).
 void group_candidates(const TreeView& t, const Box& b, const Group& g, double R, const double* hmax,
                       const double* pos_s, const double* H_s, Candidates& out) {
-  out.clear();
+  out.n = 0;
+  double gc[3], gh[3];
+  for (int k = 0; k < 3; ++k) {
+    gc[k] = 0.5 * (g.lo[k] + g.hi[k]);
+    gh[k] = 0.5 * (g.hi[k] - g.lo[k]);
+  }
   std::int64_t node = 0;
   while (node < t.n_nodes) {
     const double Rn = hmax ? std::max(R, hmax[node]) : R;
@@ -222,28 +230,30 @@ void group_candidates(const TreeView& t, const Box& b, const Group& g, double R,
       node = t.next[node];
       continue;
     }
-    if (t.next[node] == node + 1)
+    if (t.next[node] == node + 1) {
+      out.reserve(out.n + static_cast<std::size_t>(t.end[node] - t.begin[node]));
+      std::size_t n = out.n;
       for (std::int64_t j = t.begin[node]; j < t.end[node]; ++j) {
-        // keep only particles within reach of the group's box: the leaves overhang
-        // the swept volume, so this cuts the per-target loops below ~3x
         double d2 = 0;
         for (int k = 0; k < 3; ++k) {
-          double d = std::fabs(pos_s[3 * j + k] - 0.5 * (g.lo[k] + g.hi[k]));
-          if (b.periodic && d > 0.5 * b.L[k]) d = b.L[k] - d;
-          d -= 0.5 * (g.hi[k] - g.lo[k]);
-          if (d > 0) d2 += d * d;
+          double d = std::fabs(pos_s[3 * j + k] - gc[k]);
+          if (b.periodic) d = std::min(d, b.L[k] - d);
+          d = std::max(d - gh[k], 0.0);
+          d2 += d * d;
         }
-        const double Rj = H_s ? std::max(R, H_s[j]) : R;
-        if (d2 >= Rj * Rj) continue;
-        out.j.push_back(j);
-        out.x.push_back(pos_s[3 * j]);
-        out.y.push_back(pos_s[3 * j + 1]);
-        out.z.push_back(pos_s[3 * j + 2]);
-        if (H_s) out.H2.push_back(H_s[j] * H_s[j]);
+        const double Hj = H_s ? H_s[j] : 0.0;
+        const double Rj = std::max(R, Hj);
+        out.j[n] = j;
+        out.x[n] = pos_s[3 * j];
+        out.y[n] = pos_s[3 * j + 1];
+        out.z[n] = pos_s[3 * j + 2];
+        out.H2[n] = Hj * Hj;
+        n += static_cast<std::size_t>(d2 < Rj * Rj);
       }
+      out.n = n;
+    }
     ++node;
   }
-  out.r2.resize(out.j.size());
 }
 
 // Branch-free minimum image of one component (|d| < L assumed).
@@ -258,21 +268,24 @@ inline double min_image(double d, double L, double hL) {
 __attribute__((target_clones("avx512f", "avx2", "default")))
 #endif
 void candidate_r2(const Box& b, Candidates& c, const double* x) {
-  const std::size_t n = c.j.size();
-  double* r2 = c.r2.data();
-  const double *cx = c.x.data(), *cy = c.y.data(), *cz = c.z.data();
+  const std::size_t n = c.n;
+  double* __restrict r2 = c.r2.data();
+  const double* __restrict cx = c.x.data();
+  const double* __restrict cy = c.y.data();
+  const double* __restrict cz = c.z.data();
+  const double x0 = x[0], x1 = x[1], x2 = x[2];
   if (b.periodic) {
     const double Lx = b.L[0], Ly = b.L[1], Lz = b.L[2];
     const double hx = 0.5 * Lx, hy = 0.5 * Ly, hz = 0.5 * Lz;
     for (std::size_t k = 0; k < n; ++k) {
-      const double dx = min_image(x[0] - cx[k], Lx, hx);
-      const double dy = min_image(x[1] - cy[k], Ly, hy);
-      const double dz = min_image(x[2] - cz[k], Lz, hz);
+      const double dx = min_image(x0 - cx[k], Lx, hx);
+      const double dy = min_image(x1 - cy[k], Ly, hy);
+      const double dz = min_image(x2 - cz[k], Lz, hz);
       r2[k] = dx * dx + dy * dy + dz * dz;
     }
   } else {
     for (std::size_t k = 0; k < n; ++k) {
-      const double dx = x[0] - cx[k], dy = x[1] - cy[k], dz = x[2] - cz[k];
+      const double dx = x0 - cx[k], dy = x1 - cy[k], dz = x2 - cz[k];
       r2[k] = dx * dx + dy * dy + dz * dz;
     }
   }
@@ -285,9 +298,14 @@ void filter(const Box& b, Candidates& c, const double* mass_s, const double* x, 
   out.clear();
   candidate_r2(b, c, x);
   const double R2 = R * R;
-  const std::size_t n = c.j.size();
-  for (std::size_t k = 0; k < n; ++k) {
-    if (c.r2[k] >= R2) continue;
+  const std::size_t n = c.n;
+  std::size_t kept = 0;
+  for (std::size_t k = 0; k < n; ++k) {  // branch-free compress of the indices inside R
+    c.keep[kept] = static_cast<std::int64_t>(k);
+    kept += static_cast<std::size_t>(c.r2[k] < R2);
+  }
+  for (std::size_t q = 0; q < kept; ++q) {
+    const std::size_t k = static_cast<std::size_t>(c.keep[q]);
     out.push_back({c.j[k], wrap_delta(x[0] - c.x[k], b, 0), wrap_delta(x[1] - c.y[k], b, 1),
                    wrap_delta(x[2] - c.z[k], b, 2), c.r2[k], std::sqrt(c.r2[k]), mass_s ? mass_s[c.j[k]] : 0.0});
   }
@@ -502,7 +520,6 @@ std::int64_t force_impl(const ForceParams& p, const TreeView& tree, std::int64_t
 #endif
   {
     Candidates cand;
-    std::vector<std::int64_t> near;
 #if defined(CODES_HAVE_OPENMP)
 #pragma omp for schedule(dynamic, 4)
 #endif
@@ -519,11 +536,14 @@ std::int64_t force_impl(const ForceParams& p, const TreeView& tree, std::int64_t
         const double Hinv_i = 1.0 / Hi;
         double ax = 0, ay = 0, az = 0, du = 0, vs = 2.0 * ci;
         candidate_r2(b, cand, x);
-        near.clear();
         const double Hi2 = Hi * Hi;
-        for (std::size_t k = 0; k < cand.j.size(); ++k)
-          if (cand.r2[k] < Hi2 || cand.r2[k] < cand.H2[k]) near.push_back(static_cast<std::int64_t>(k));
-        for (const std::int64_t k : near) {
+        std::size_t n_near = 0;
+        for (std::size_t k = 0; k < cand.n; ++k) {  // branch-free compress: r < max(H_i, H_j)
+          cand.keep[n_near] = static_cast<std::int64_t>(k);
+          n_near += static_cast<std::size_t>(cand.r2[k] < std::max(Hi2, cand.H2[k]));
+        }
+        for (std::size_t q = 0; q < n_near; ++q) {
+          const std::size_t k = static_cast<std::size_t>(cand.keep[q]);
           const std::int64_t j = cand.j[k];
           if (j == i) continue;
           const double r2 = cand.r2[k];
