@@ -139,8 +139,9 @@ void gather(const TreeView& t, const Box& b, const double* pos_s, const double* 
 // bounding box stays within group_extent x their smallest gather radius. One tree
 // walk per group collects the candidates of all its members (Springel 2005's
 // "grouped" walk; GADGET-4 and SWIFT do the same with cells), so a full step
-// walks the tree once per ~16 particles instead of once per particle.
-constexpr std::int64_t group_max = 16;
+// walks the tree once per group of up to 32 particles instead of once per particle
+// (32 and 1.0 measured fastest among 16/32/64 and 0.5/1.0/1.5 at N = 1e5).
+constexpr std::int64_t group_max = 32;
 constexpr double group_extent = 1.0;
 
 struct Group {
