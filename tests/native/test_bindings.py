@@ -42,4 +42,6 @@ def test_binding_exports_only_documented_symbols():
     assert public == {"direct_accelerations", "direct_flops_per_pair", "fma_flops", "max_threads", "openmp",
                       "simd_available",
                       "octree_build", "octree_bounds", "octree_gather",
-                      "tree_moments", "tree_groups", "tree_walk", "tree_rec_width"}
+                      "tree_moments", "tree_groups", "tree_walk", "tree_rec_width",
+                      "sph_density", "sph_force", "sph_kernel_eval", "sph_limiter_scatter", "sph_node_hmax",
+                      "sph_predict"}

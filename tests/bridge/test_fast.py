@@ -1,0 +1,86 @@
+"""FAST and its Ind baseline: the split integrator on real codes (SPH, tree, collisionless)."""
+
+import numpy as np
+import pytest
+from helpers import tol
+
+from bridge.fast import FAST
+from codes.collisionless import Collisionless
+from codes.errors import ParameterError, TimeError
+from codes.gravity import TreeGravity
+from codes.hydro import SPH
+from codes.ic import evrard, plummer
+
+
+def gas_sphere(n=600, u=0.05):
+    gas = SPH(cfl=0.3)
+    gas.particles.add_particles(evrard(n, u=u))
+    return gas
+
+
+def run(systems, t_end, eps=0.02, **kw):
+    f = FAST(TreeGravity(epsilon=eps, theta=0.5), systems, dt_max=1 / 16, **kw)
+    e0 = f.energy()["total"]
+    for t in np.arange(1, round(t_end * 16) + 1) / 16:
+        f.evolve(t)
+    return f, f.energy()["total"] / e0 - 1
+
+
+def test_collisionless_fast_is_a_second_order_block_step_leapfrog():
+    errs = []
+    for c in (0.2, 0.1):
+        dm = Collisionless()
+        dm.particles.add_particles(plummer(1000, seed=1))
+        f, err = run([dm], 1.0, step_factor=c)
+        errs.append(abs(err))
+        assert f.model_time == 1.0 and dm.time == 1.0
+    assert errs[1] < errs[0] / tol("fast.order2_ratio")
+    assert errs[1] < tol("fast.plummer_energy")
+
+
+def test_fast_with_no_ratio_is_ind_bit_for_bit():
+    out = {}
+    for integ, m in (("fast", 0), ("ind", 10)):
+        gas = gas_sphere(400)
+        run([gas], 0.25, integrator=integ, max_ratio_level=m)
+        out[integ] = gas.particles.raw("position").copy()
+    assert np.array_equal(out["fast"], out["ind"])
+
+
+def test_evrard_collapse_conserves_energy_and_ends_synchronised():
+    for integ in ("fast", "ind"):
+        gas = gas_sphere(2000)
+        f, err = run([gas], 0.5, integrator=integ)
+        assert abs(err) < tol("fast.evrard_energy_t05")
+        assert gas.synchronised.all() and gas.time == 0.5
+
+
+def test_hot_gas_takes_far_fewer_gravity_steps_under_fast_at_the_same_accuracy():
+    res = {}
+    for integ in ("fast", "ind"):
+        gas = gas_sphere(600, u=200.0)  # hot: hydro steps far below the gravity steps
+        dm = Collisionless()
+        dm.particles.add_particles(plummer(600, seed=2))
+        f, err = run([gas, dm], 0.25, eps=0.3, integrator=integ, step_factor=0.2)
+        res[integ] = (f.counters.gravity_particle_steps, abs(err))
+    assert res["fast"][0] * tol("fast.hot_gain") < res["ind"][0]
+    assert res["fast"][1] < tol("fast.error_vs_ind") * res["ind"][1] + tol("fast.energy_floor")
+
+
+def test_bad_setups_are_refused():
+    gas = gas_sphere(200)
+    with pytest.raises(ParameterError, match="integrator"):
+        FAST(TreeGravity(epsilon=0.02), [gas], dt_max=0.1, integrator="leapfrog")
+    full = TreeGravity(epsilon=0.02)
+    full.particles.add_particles(plummer(10, seed=1))
+    with pytest.raises(ParameterError, match="start empty"):
+        FAST(full, [gas], dt_max=0.1)
+    with pytest.raises(ParameterError, match="accelerations"):
+        FAST(object(), [gas], dt_max=0.1)
+    f = FAST(TreeGravity(epsilon=0.02), [gas], dt_max=1 / 16)
+    with pytest.raises(TimeError, match="not on the timeline"):
+        f.evolve(0.1)
+    with pytest.raises(TimeError, match="model_time"):
+        f.evolve(-1.0)
+    f.evolve(1 / 16)
+    assert gas.synchronised.all() and f.model_time == 1 / 16
