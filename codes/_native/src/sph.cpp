@@ -137,9 +137,8 @@ void gather(const TreeView& t, const Box& b, const double* pos_s, const double* 
 // Targets are processed in groups: runs of consecutive targets (the caller sorts
 // them by slot, i.e. along the Morton curve) of at most group_max members whose
 // bounding box stays within group_extent x their smallest gather radius. One tree
-// walk per group collects the candidates of all its members (Barnes 1990, J. Comput.
-// Phys. 87, 161: the
-// grouped walk; GADGET-4 and SWIFT do the same with cells), so a full step
+// walk per group collects the candidates of all its members (the grouped walk of
+// Barnes 1990, J. Comput. Phys. 87, 161; GADGET-4 and SWIFT work per cell), so a full step
 // walks the tree once per group of up to 32 particles instead of once per particle
 // (32 and 1.0 measured fastest among 16/32/64 and 0.5/1.0/1.5 at N = 1e5).
 constexpr std::int64_t group_max = 32;
