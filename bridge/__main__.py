@@ -4,7 +4,7 @@
     python -m bridge run cluster_in_galaxy [--t-end MYR] [--n N] [--galaxy-code rebound|direct]
     python -m bridge bench direct         # direct-summation benchmark table
     python -m bridge bench tree           # tree gravity vs pytreegrav and rebound (--sizes 1e4,1e5)
-    python -m bridge bench sph            # SPH density + force step table
+    python -m bridge bench sph            # SPH density + force step table (--sizes 1e4,1e5)
 """
 
 from __future__ import annotations
@@ -45,9 +45,12 @@ def main(argv=None) -> int:
     if args.command == "bench":
         from .bench import BENCHES
 
-        kwargs = {} if args.sizes is None else {"sizes": tuple(args.sizes)}
-        if any(n <= 0 for n in kwargs.get("sizes", ())):
+        if args.sizes is not None and any(n <= 0 for n in args.sizes):
             parser.error("--sizes must be positive")
+        kwargs = {}
+        if args.sizes is not None:  # the SPH bench runs lattices of side**3 particles
+            kwargs = ({"sides": tuple(round(n ** (1 / 3)) for n in args.sizes)} if args.name == "sph"
+                      else {"sizes": tuple(args.sizes)})
         print(BENCHES[args.name](**kwargs))
         return 0
     for field in ("t_end", "n", "n_galaxy", "outputs"):

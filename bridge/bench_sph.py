@@ -53,14 +53,12 @@ def _best(code, act, repeats):
 
 
 def _pysph_line(n_side: int, seed: int, ours: dict) -> str:
-    """PySPH's GasDScheme density + force on the same lattice, 2 threads, next to ours."""
-    try:
-        from . import peers  # written alongside; absent on some branches
-    except ImportError:
-        return "PySPH: bridge.peers is not in this tree; no PySPH comparison in this run"
+    """PySPH's GasDScheme density + force on the same lattice, 2 threads, next to ours (own process)."""
+    from . import peers
+
     if not peers.available().get("pysph"):
         return "PySPH: not installed here; no PySPH comparison in this run (target instead: >= 1e6 updates/s on 2 threads)"
-    seconds, ngb = peers.pysph_density_force_step(n_side=n_side, jitter=0.1, threads=2, seed=seed)
+    seconds, ngb = peers.isolated("pysph_density_force_step", n_side=n_side, jitter=0.1, threads=2, seed=seed)
     mine = ours.get((n_side, 2))
     ratio = f", this code {seconds / mine:.2f}x faster" if mine else ""
     return (f"PySPH GasDScheme, N = {n_side ** 3}, 2 threads: {seconds:.3f} s per density + force evaluation "

@@ -2,10 +2,10 @@
 
 >>> import codes
 >>> sorted(codes.available())
-['direct', 'rebound', 'tree']
+['collisionless', 'direct', 'rebound', 'sph', 'tree']
 """
 
-from . import gravity, ic
+from . import collisionless, gravity, hydro, ic
 from .errors import CodeError, ParameterError, ParticleError, StateError, TimeError, UnitError
 from .interface import Code, Field, GravityCode, GravityField, HydroCode, System
 from .particles import Channel, Particles, ParticlesSubset
@@ -13,7 +13,9 @@ from .registry import available, get, register
 from .units import nbody, nbody_units
 
 __all__ = [
+    "collisionless",
     "gravity",
+    "hydro",
     "ic",
     "Code",
     "Field",
