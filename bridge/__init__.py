@@ -1,4 +1,4 @@
-"""Coupling of codes: the AMUSE-style Bridge (and, with the FAST issue, FAST).
+"""Coupling of codes: the AMUSE-style Bridge and FAST (split gravity/hydro block steps, Saitoh & Makino 2010).
 
 The integer timeline lives in :mod:`codes.timeline` so codes and couplers share it.
 """
@@ -7,5 +7,6 @@ from codes.timeline import Timeline
 
 from .bridge import Bridge
 from .diagnostics import EnergyReport
+from .fast import FAST
 
-__all__ = ["Bridge", "EnergyReport", "Timeline"]
+__all__ = ["FAST", "Bridge", "EnergyReport", "Timeline"]

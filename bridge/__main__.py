@@ -1,28 +1,50 @@
-"""Command line: ``python -m bridge`` runs the default scene and prints its summary table.
+"""Command line: ``python -m bridge`` runs the default scene and prints its tables.
 
-    python -m bridge                      # default scene (cluster in a galaxy), summary table
-    python -m bridge run cluster_in_galaxy [--t-end MYR] [--n N] [--galaxy-code rebound|direct]
+    python -m bridge                      # default: a short Evrard collapse, FAST and Ind side by side
+    python -m bridge run evrard|explosion [--integrator fast|ind|both] [--n N] [--t-end T] [--outputs K]
+                                          [--json FILE]
+    python -m bridge run cluster_in_galaxy [--t-end MYR] [--n N] [--n-galaxy N] [--galaxy-code rebound|direct]
     python -m bridge bench direct         # direct-summation benchmark table
-    python -m bridge bench tree           # tree gravity vs pytreegrav and rebound (--sizes 1e4,1e5)
+    python -m bridge bench tree           # tree gravity vs pytreegrav and rebound (--sizes 1e4,1e5 --thetas 0.7)
     python -m bridge bench sph            # SPH density + force step table (--sizes 1e4,1e5)
+
+Times of the Evrard scenes are in N-body units (G = M = R = 1), of the
+cluster scene in Myr.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 
 import astropy.units as u
 
+FAST_SCENES = ("evrard", "explosion")
+DEFAULT = {"scene": "evrard", "n": 2000, "t_end": 0.5, "outputs": 4, "integrator": "both"}
 
-def _run_scene(args) -> None:
+
+def _run_cluster(args) -> None:
     from .scenes import cluster_in_galaxy as scene
 
-    rows = scene.run(t_end=args.t_end * u.Myr, n_cluster=args.n, n_galaxy=args.n_galaxy,
+    n = 500 if args.n is None else args.n
+    t_end = 50.0 if args.t_end is None else args.t_end
+    rows = scene.run(t_end=t_end * u.Myr, n_cluster=n, n_galaxy=args.n_galaxy,
                      galaxy_code=args.galaxy_code, outputs=args.outputs)
-    print(f"scene cluster_in_galaxy: Plummer cluster (N = {args.n}, DirectGravity) in a live Plummer galaxy "
+    print(f"scene cluster_in_galaxy: Plummer cluster (N = {n}, DirectGravity) in a live Plummer galaxy "
           f"(N = {args.n_galaxy}, {args.galaxy_code}), Bridge dt = 1 Myr, one-way coupling")
     print(scene.table(rows))
+
+
+def _run_fast(scene_name, n, t_end, outputs, integrator, json_file) -> None:
+    from .scenes import evrard as scene
+
+    which = ("fast", "ind") if integrator == "both" else (integrator,)
+    results = [scene.run(scene_name, n=n, t_end=t_end, outputs=outputs, integrator=i) for i in which]
+    print(scene.tables(results))
+    if json_file:
+        with open(json_file, "w") as f:
+            json.dump(results, f, indent=1)
 
 
 def main(argv=None) -> int:
@@ -30,17 +52,21 @@ def main(argv=None) -> int:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command")
     run = sub.add_parser("run", help="run a scene")
-    run.add_argument("scene", choices=["cluster_in_galaxy"])
-    for p in (run, parser):
-        p.add_argument("--t-end", type=float, default=50.0, help="end time in Myr (default 50)")
-        p.add_argument("--n", type=int, default=500, help="cluster particles (default 500)")
-        p.add_argument("--n-galaxy", type=int, default=1000, help="galaxy particles (default 1000)")
-        p.add_argument("--galaxy-code", choices=["rebound", "direct"], default="rebound")
-        p.add_argument("--outputs", type=int, default=5, help="rows in the table (default 5)")
+    run.add_argument("scene", choices=[*FAST_SCENES, "cluster_in_galaxy"])
+    run.add_argument("--t-end", type=float, default=None, help="end time (the scene's default)")
+    run.add_argument("--n", type=int, default=None, help="particles (the scene's default)")
+    run.add_argument("--outputs", type=int, default=5, help="rows in the energy table (default 5)")
+    run.add_argument("--integrator", choices=["fast", "ind", "both"], default="fast",
+                     help="FAST scenes: the integrator (both: FAST and Ind side by side)")
+    run.add_argument("--json", default=None, help="FAST scenes: write tables, history and parameters here")
+    run.add_argument("--n-galaxy", type=int, default=1000, help="cluster_in_galaxy: galaxy particles")
+    run.add_argument("--galaxy-code", choices=["rebound", "direct"], default="rebound")
     bench = sub.add_parser("bench", help="run a benchmark")
     bench.add_argument("name", choices=["direct", "sph", "tree"])
     bench.add_argument("--sizes", type=lambda s: [int(float(v)) for v in s.split(",")], default=None,
                        help="comma-separated particle numbers, e.g. 1e4,1e5 (default: the bench's own)")
+    bench.add_argument("--thetas", type=lambda s: [float(v) for v in s.split(",")], default=None,
+                       help="tree bench: comma-separated opening angles (default 0.5,0.7)")
     args = parser.parse_args(argv)
     if args.command == "bench":
         from .bench import BENCHES
@@ -51,12 +77,25 @@ def main(argv=None) -> int:
         if args.sizes is not None:  # the SPH bench runs lattices of side**3 particles
             kwargs = ({"sides": tuple(round(n ** (1 / 3)) for n in args.sizes)} if args.name == "sph"
                       else {"sizes": tuple(args.sizes)})
+        if args.thetas is not None:
+            if args.name != "tree" or any(not 0 < t <= 1.5 for t in args.thetas):
+                parser.error("--thetas is for the tree bench, each within (0, 1.5]")
+            kwargs["thetas"] = tuple(args.thetas)
         print(BENCHES[args.name](**kwargs))
         return 0
+    if args.command is None:
+        d = DEFAULT
+        print("default scene: a short Evrard collapse (python -m bridge run evrard --help for more)")
+        _run_fast(d["scene"], d["n"], d["t_end"], d["outputs"], d["integrator"], None)
+        return 0
     for field in ("t_end", "n", "n_galaxy", "outputs"):
-        if getattr(args, field) <= 0:
+        v = getattr(args, field)
+        if v is not None and v <= 0:
             parser.error(f"--{field.replace('_', '-')} must be > 0")
-    _run_scene(args)
+    if args.scene == "cluster_in_galaxy":
+        _run_cluster(args)
+    else:
+        _run_fast(args.scene, args.n, args.t_end, args.outputs, args.integrator, args.json)
     return 0
 
 

@@ -110,9 +110,9 @@ class FAST:
                 s.parameters.timestep = self.dt_max
                 s.parameters.max_level = self.max_level
         sizes = [len(s.masses) for s in systems]
-        self._slices = [slice(a, a + n) for a, n in zip(np.cumsum([0] + sizes[:-1]), sizes)]
+        self._slices = [slice(a, a + n) for a, n in zip(np.cumsum([0] + sizes[:-1]), sizes, strict=True)]
         self.n = int(sum(sizes))
-        self._gas = np.concatenate([np.full(n, isinstance(s, HydroCode)) for s, n in zip(systems, sizes)])
+        self._gas = np.concatenate([np.full(n, isinstance(s, HydroCode)) for s, n in zip(systems, sizes, strict=True)])
         src = Particles(self.n, mass=np.concatenate([s.masses for s in systems]),
                         position=self._positions())
         gravity.particles.add_particles(src)
@@ -125,7 +125,7 @@ class FAST:
         return np.concatenate([s.positions for s in self.systems])
 
     def _kick(self, idx: np.ndarray, dv: np.ndarray) -> None:
-        for s, sl in zip(self.systems, self._slices):
+        for s, sl in zip(self.systems, self._slices, strict=True):
             sel = (idx >= sl.start) & (idx < sl.stop)
             if sel.any():
                 s.kick(idx[sel] - sl.start, dv[sel])
@@ -133,14 +133,14 @@ class FAST:
     def _hydro_levels(self, idx: np.ndarray) -> np.ndarray:
         """Current hydro level of the gas particles ``idx`` (global indices)."""
         out = np.empty(len(idx), dtype=np.int64)
-        for s, sl in zip(self.systems, self._slices):
+        for s, sl in zip(self.systems, self._slices, strict=True):
             if isinstance(s, HydroCode):
                 sel = (idx >= sl.start) & (idx < sl.stop)
                 out[sel] = s.levels[idx[sel] - sl.start]
         return out
 
     def _set_ceilings(self, idx: np.ndarray, level: np.ndarray) -> None:
-        for s, sl in zip(self.systems, self._slices):
+        for s, sl in zip(self.systems, self._slices, strict=True):
             if isinstance(s, HydroCode):
                 sel = (idx >= sl.start) & (idx < sl.stop)
                 if sel.any():

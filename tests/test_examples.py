@@ -40,20 +40,42 @@ def test_every_example_is_tested():
     assert scripts == {"kepler_bridge", "cluster_in_galaxy", "plummer_tree"}
 
 
-def test_default_command_prints_the_summary_table(capsys):
+def test_cluster_scene_prints_the_summary_table(capsys):
     from bridge.__main__ import main
 
-    assert main(["--t-end", "5", "--n", "64", "--n-galaxy", "128", "--outputs", "2"]) == 0
+    assert main(["run", "cluster_in_galaxy", "--t-end", "5", "--n", "64", "--n-galaxy", "128", "--outputs", "2"]) == 0
     out = capsys.readouterr().out
     # outputs at 2.5 and 5 Myr with dt = 1 Myr: the 2.5 Myr output splits one step, so 6 steps
     assert "cluster_in_galaxy" in out and "|dE/E| galaxy" in out and "bridge steps 6," in out
+
+
+def test_default_command_prints_fast_and_ind_tables_side_by_side(capsys, monkeypatch):
+    import bridge.__main__ as cli
+
+    monkeypatch.setattr(cli, "DEFAULT", dict(cli.DEFAULT, n=400, t_end=0.125, outputs=2))
+    assert cli.main([]) == 0
+    out = capsys.readouterr().out
+    assert "Table 1: wall time" in out and "Table 2: work" in out and "N_int,grav" in out
+    assert "fast" in out and "ind" in out
+
+
+def test_fast_scene_writes_json(tmp_path, capsys):
+    import json
+
+    from bridge.__main__ import main
+
+    f = tmp_path / "run.json"
+    assert main(["run", "explosion", "--n", "400", "--t-end", "0.0625", "--outputs", "1", "--json", str(f)]) == 0
+    res = json.loads(f.read_text())
+    assert res[0]["scene"] == "explosion" and res[0]["table2"]["N_int,hydro"] > 0
+    assert abs(res[0]["history"][-1]["dE/E"]) < 0.05
 
 
 def test_command_line_refuses_bad_arguments(capsys):
     from bridge.__main__ import main
 
     with pytest.raises(SystemExit):
-        main(["--n", "0"])
+        main(["run", "evrard", "--n", "0"])
     assert "--n must be > 0" in capsys.readouterr().err
 
 

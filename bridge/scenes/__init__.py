@@ -1,7 +1,7 @@
 """Named scenes: each builds only the codes it needs and reports its error and run time."""
 
-from . import cluster_in_galaxy
+from . import cluster_in_galaxy, evrard
 
-SCENES = {"cluster_in_galaxy": cluster_in_galaxy}
+SCENES = {"cluster_in_galaxy": cluster_in_galaxy, "evrard": evrard, "explosion": evrard}
 
-__all__ = ["SCENES", "cluster_in_galaxy"]
+__all__ = ["SCENES", "cluster_in_galaxy", "evrard"]

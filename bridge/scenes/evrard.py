@@ -1,0 +1,94 @@
+"""The Evrard (1988) collapse and the explosion variant: FAST's first two tests (Saitoh & Makino 2010).
+
+``evrard``: a cold gas sphere (rho ~ 1/r, M = R = G = 1, u = 0.05, gamma = 5/3)
+collapses, bounces and settles; run to t = 3. ``explosion``: the same sphere
+1000x colder, with 0.1 |W| of thermal energy put at t = 0 into the kernel
+neighbours of its densest particle; run to t = 5. Codes: SPH (hydro only) and
+the tree (self-gravity of the gas); nothing else is built. Each run reports
+the energy error against time and the paper's Tables 1 (wall time) and 2
+(steps and particle-steps).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from codes.gravity import TreeGravity
+from codes.hydro import SPH
+from codes.ic import evrard
+
+from ..fast import FAST
+
+__all__ = ["build", "run", "tables", "DEFAULTS"]
+
+DEFAULTS = {"evrard": {"n": 5000, "t_end": 3.0, "u": 0.05},
+            "explosion": {"n": 5000, "t_end": 5.0, "u": 0.05e-3}}
+
+
+def build(name: str = "evrard", n: int = 5000, integrator: str = "fast", cfl: float = 0.3,
+          step_factor: float = 0.1, theta: float = 0.5, eps: float = 0.02, dt_max: float = 1 / 16):
+    """The scene's codes and its FAST (or Ind) integrator, ready to evolve."""
+    gas = SPH(cfl=cfl)
+    gas.particles.add_particles(evrard(n, u=DEFAULTS[name]["u"]))
+    gravity = TreeGravity(epsilon=eps, theta=theta)
+    system = FAST(gravity, [gas], dt_max=dt_max, step_factor=step_factor, integrator=integrator)
+    if name == "explosion":
+        # 0.1 |W| of heat into the kernel of the densest particle (prompt response in the SPH code)
+        w = abs(system.energy()["potential"])
+        gas.levels  # noqa: B018  (starts the SPH code: densities and smoothing lengths of the IC)
+        rho = gas.particles.raw("rho")
+        x = gas.positions
+        i = int(np.argmax(rho))
+        near = np.flatnonzero(np.sum((x - x[i]) ** 2, axis=1) < (2 * gas.particles.raw("h")[i]) ** 2)
+        m = gas.masses[near]
+        gas.inject_energy(near, np.full(len(near), 0.1 * w / m.sum()))
+    return system, gas, gravity
+
+
+def run(name: str = "evrard", n: int | None = None, t_end: float | None = None, outputs: int = 6,
+        integrator: str = "fast", **kw) -> dict:
+    """Evolve the scene; the energy history, Tables 1-2 and the parameters."""
+    d = DEFAULTS[name]
+    n = d["n"] if n is None else n
+    t_end = d["t_end"] if t_end is None else t_end
+    system, gas, gravity = build(name, n, integrator, **kw)
+    e0 = system.energy()
+    grid = system.dt_max
+    times = np.unique(np.round(np.linspace(0, t_end, outputs + 1)[1:] / grid) * grid)
+    history, t0 = [], time.perf_counter()
+    for t in times:
+        system.evolve(float(t))
+        e = system.energy()
+        history.append({"t": float(t), "dE/E": (e["total"] - e0["total"] - e["injected"] + e0["injected"])
+                        / abs(e0["total"]), "wall": time.perf_counter() - t0})
+    c, hc, tc = system.counters, gas.counters, gravity.tree_counters
+    return {
+        "scene": name, "integrator": integrator, "n": len(gas.particles), "t_end": float(times[-1]),
+        "parameters": {"cfl": gas.parameters.cfl, "step_factor": system.step_factor, "theta": gravity.parameters.theta,
+                       "eps": gravity.parameters.epsilon, "dt_max": system.dt_max,
+                       "max_ratio_level": system.max_ratio_level},
+        "history": history,
+        "table1": {"total": c.seconds_total, "gravity": c.seconds_gravity,
+                   "tree build": tc.seconds_build, "tree refresh": tc.seconds_refresh,
+                   "hydro": c.seconds_hydro, "other": c.seconds_other},
+        "table2": {"gravity steps": c.gravity_steps, "N_int,grav": c.gravity_particle_steps,
+                   "hydro steps": hc.steps, "N_int,hydro": hc.particle_steps, "tree builds": tc.builds},
+    }
+
+
+def tables(results: list[dict]) -> str:
+    """Tables 1 and 2 and the energy error, one column per run (e.g. FAST beside Ind)."""
+    head = f"{'':<22}" + "".join(f"{r['integrator']:>14}" for r in results)
+    lines = [f"scene {results[0]['scene']}: N = {results[0]['n']} gas particles, t_end = {results[0]['t_end']}",
+             "", "Table 1: wall time [s]", head]
+    for k in results[0]["table1"]:
+        lines.append(f"{k:<22}" + "".join(f"{r['table1'][k]:>14.3f}" for r in results))
+    lines += ["", "Table 2: work", head]
+    for k in results[0]["table2"]:
+        lines.append(f"{k:<22}" + "".join(f"{r['table2'][k]:>14d}" for r in results))
+    lines += ["", "energy error (E - E0 - injected) / |E0| against time", f"{'t':<22}" + head[22:]]
+    for i, h in enumerate(results[0]["history"]):
+        lines.append(f"{h['t']:<22.4f}" + "".join(f"{r['history'][i]['dE/E']:>14.2e}" for r in results))
+    return "\n".join(lines)
