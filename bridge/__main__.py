@@ -4,6 +4,8 @@
     python -m bridge run evrard|explosion [--integrator fast|ind|both] [--n N] [--t-end T] [--outputs K]
                                           [--json FILE]
     python -m bridge run cluster_in_galaxy [--t-end MYR] [--n N] [--n-galaxy N] [--galaxy-code rebound|direct]
+    python -m bridge run sod               # SPH alone against the exact Riemann solution, three resolutions
+    python -m bridge run plummer [--n N] [--t-end T]   # the tree code's block steps alone
     python -m bridge bench direct         # direct-summation benchmark table
     python -m bridge bench tree           # tree gravity vs pytreegrav and rebound (--sizes 1e4,1e5 --thetas 0.7)
     python -m bridge bench sph            # SPH density + force step table (--sizes 1e4,1e5)
@@ -52,7 +54,7 @@ def main(argv=None) -> int:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command")
     run = sub.add_parser("run", help="run a scene")
-    run.add_argument("scene", choices=[*FAST_SCENES, "cluster_in_galaxy"])
+    run.add_argument("scene", choices=[*FAST_SCENES, "cluster_in_galaxy", "sod", "plummer"])
     run.add_argument("--t-end", type=float, default=None, help="end time (the scene's default)")
     run.add_argument("--n", type=int, default=None, help="particles (the scene's default)")
     run.add_argument("--outputs", type=int, default=5, help="rows in the energy table (default 5)")
@@ -94,6 +96,15 @@ def main(argv=None) -> int:
             parser.error(f"--{field.replace('_', '-')} must be > 0")
     if args.scene == "cluster_in_galaxy":
         _run_cluster(args)
+    elif args.scene == "sod":
+        from .scenes import sod
+
+        print(sod.table(sod.run(t_end=0.2 if args.t_end is None else args.t_end)))
+    elif args.scene == "plummer":
+        from .scenes import plummer
+
+        kw = {k: v for k, v in (("n", args.n), ("t_end", args.t_end)) if v is not None}
+        print(plummer.table(plummer.run(outputs=args.outputs, **kw)))
     else:
         _run_fast(args.scene, args.n, args.t_end, args.outputs, args.integrator, args.json)
     return 0

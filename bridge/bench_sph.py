@@ -90,7 +90,6 @@ def bench_sph(sides=(22, 46, 100), threads=(1, 2), seed: int = 7, repeats: int =
             for f in (0.01, 0.001):
                 act = np.sort(rng.choice(n, max(1, int(f * n)), replace=False)).astype(np.int64)
                 frac[f] = _best(code, act, repeats)
-            o_n = frac[0.001]["seconds_predict"] + frac[0.001]["seconds_tree"]
             o_n_all = frac[0.001]["wall"] - frac[0.001]["seconds_density"] - frac[0.001]["seconds_force"] - \
                 frac[0.001]["seconds_limiter"]
             lines.append(

@@ -186,14 +186,32 @@ class FAST:
             new = np.where(want > old, want, old)
             new = np.where((want < old) & aligned, old - 1, new)
         gas = self._gas[idx]
+        if gas.any() and hydro_levels is not None:
+            # dt_g <= 2**max_ratio_level dt_h (ASURA's MAX_K_GRAVITY)
+            new[gas] = np.maximum(new[gas], hydro_levels[gas] - self.max_ratio_level)
+        return new
+
+    def _assign(self, idx: np.ndarray, acc: np.ndarray, old, now: int, stop: int) -> np.ndarray:
+        """New gravity levels of ``idx`` (synchronised at tick ``now``), with the gas's hydro ceilings set.
+
+        FAST: the gravity rules, capped at max_ratio_level above the hydro level;
+        the hydro ceiling is the gravity step. Ind: the hydro ceiling is the
+        desired gravity step and the gravity step of gas is then the hydro step
+        the code takes (dt = min(dt_g, dt_h)).
+        """
+        gas = self._gas[idx]
+        if self.integrator == "ind":
+            new = self._fit(self._new_levels(idx, acc, old, now, None), now, stop)
+            if gas.any():
+                self._set_ceilings(idx[gas], new[gas])
+                new[gas] = self._hydro_levels(idx[gas])
+            return new
+        kh = np.zeros(len(idx), dtype=np.int64)
         if gas.any():
-            kh = hydro_levels[gas]
-            if self.integrator == "ind":
-                # ordinary individual steps: the gravity step of gas is its hydro step
-                new[gas] = np.maximum(new[gas], kh)
-            else:
-                # dt_g <= 2**max_ratio_level dt_h (ASURA's MAX_K_GRAVITY)
-                new[gas] = np.maximum(new[gas], kh - self.max_ratio_level)
+            kh[gas] = self._hydro_levels(idx[gas])
+        new = self._fit(self._new_levels(idx, acc, old, now, kh), now, stop)
+        if gas.any():
+            self._set_ceilings(idx[gas], new[gas])
         return new
 
     # ---------------------------------------------------------------- run
@@ -221,37 +239,26 @@ class FAST:
         idx = np.arange(self.n, dtype=np.int64)
         if self._acc is None:
             self._acc = self._gravity(idx)
-        gas = np.flatnonzero(self._gas)
-        kh = np.zeros(self.n, dtype=np.int64)
-        if gas.size:
-            kh[gas] = self._hydro_levels(gas)
-        self.level = self._fit(self._new_levels(idx, self._acc, None, self._T, kh), self._T, stop)
+        self.level = self._assign(idx, self._acc, None, self._T, stop)
         self._start_tick = np.full(self.n, self._T, dtype=np.int64)
-        if gas.size:
-            self._set_ceilings(gas, self._ceiling_levels(gas))
         self._kick(idx, 0.5 * (self.dt_max / 2.0 ** self.level)[:, None] * self._acc)
-
-    def _ceiling_levels(self, gas_idx: np.ndarray) -> np.ndarray:
-        """Hydro step ceilings of gas: its gravity step (FAST), or the desired gravity step (Ind)."""
-        if self.integrator == "ind":
-            return self._desired(self._acc[gas_idx], gas_idx, self._t)
-        return self.level[gas_idx]
 
     def evolve(self, t_end: float) -> None:
         """Advance every system to exactly ``t_end``, where every particle is synchronised.
 
-        ``t_end`` must lie on the timeline: a multiple of dt_max / 2**max_level
-        from the start time (the hydro code shares that grid).
+        Gravity steps run on the integer timeline up to its last tick before
+        ``t_end``; a ``t_end`` off the grid then takes one KDK step of less than
+        a tick for everyone (the hydro code does the same) and both grids are
+        re-anchored at ``t_end``.
         """
         t_end = float(t_end)
         if not np.isfinite(t_end) or t_end < self._t:
             raise TimeError(f"FAST: t_end = {t_end} must be finite and >= model_time = {self._t}")
         T_f = (t_end - self._origin) / self.tick
-        T_end = int(round(T_f))
-        if abs(T_f - T_end) > 1e-6:
-            raise TimeError(f"FAST: t_end = {t_end} is not on the timeline (multiples of dt_max / 2**max_level = "
-                            f"{self.tick:.6e} from t = {self._origin}); choose output times on it")
-        if T_end == self._T:
+        if T_f > 2**62:
+            raise TimeError(f"FAST: t_end = {t_end} is too far on this timeline (dt_max / 2**max_level ticks)")
+        T_end = int(np.floor(T_f + 1e-6))
+        if T_end == self._T and t_end == self._t:
             return
         t_wall = _time.perf_counter()
         top = 1 << self.max_level  # ticks per era
@@ -260,10 +267,26 @@ class FAST:
             stop = min((self._T // top + 1) * top, T_end)
             self._begin_era(stop)
             self._era(stop)
+        if T_f - T_end > 1e-6:
+            self._sub_tick(t_end)
         self._t = t_end
         c = self.counters
         c.seconds_total += _time.perf_counter() - t_wall
         c.seconds_other = c.seconds_total - c.seconds_gravity - c.seconds_hydro
+
+    def _sub_tick(self, t_end: float) -> None:
+        """One KDK step of everyone from the last grid tick to an off-grid t_end; re-anchor there."""
+        idx = np.arange(self.n, dtype=np.int64)
+        if self._acc is None:
+            self._acc = self._gravity(idx)
+        h = t_end - (self._origin + self._T * self.tick)
+        self._kick(idx, 0.5 * h * self._acc)
+        for s in self.systems:  # the hydro code ends every particle's step at t_end and re-anchors
+            s.evolve(t_end)
+        self._acc = self._gravity(idx)
+        self._kick(idx, 0.5 * h * self._acc)
+        self._origin, self._T, self._t = t_end, 0, t_end
+        self._start_tick[:] = 0
 
     def _era(self, stop: int) -> None:
         """Gravity steps from the current tick to ``stop``; no opening kicks at ``stop``."""
@@ -288,15 +311,9 @@ class FAST:
             self._acc[active] = acc
             if T_next == stop:
                 return  # every step ended here (no step crosses an era end)
-            gas = self._gas[active]
-            kh = np.zeros(len(active), dtype=np.int64)
-            if gas.any():
-                kh[gas] = self._hydro_levels(active[gas])
-            new = self._fit(self._new_levels(active, acc, old, T_next, kh), T_next, stop)
+            new = self._assign(active, acc, old, T_next, stop)
             self.level[active] = new
             self._start_tick[active] = T_next
-            if gas.any():
-                self._set_ceilings(active[gas], self._ceiling_levels(active[gas]))
             self._kick(active, 0.5 * (self.dt_max / 2.0 ** new)[:, None] * acc)  # opening half kick
 
     # ---------------------------------------------------------------- diagnostics

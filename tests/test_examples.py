@@ -71,6 +71,15 @@ def test_fast_scene_writes_json(tmp_path, capsys):
     assert abs(res[0]["history"][-1]["dE/E"]) < 0.05
 
 
+def test_gravity_only_and_hydro_only_scenes_report_their_errors(capsys):
+    from bridge.__main__ import main
+
+    assert main(["run", "plummer", "--n", "300", "--t-end", "0.5", "--outputs", "1"]) == 0
+    assert main(["run", "sod", "--t-end", "0.05"]) == 0
+    out = capsys.readouterr().out
+    assert "scene plummer" in out and "scene sod" in out and "L1 rho" in out
+
+
 def test_command_line_refuses_bad_arguments(capsys):
     from bridge.__main__ import main
 

@@ -21,7 +21,7 @@ from codes.ic import evrard
 
 from ..fast import FAST
 
-__all__ = ["build", "run", "tables", "DEFAULTS"]
+__all__ = ["build", "run", "tables", "profiles", "shock_radius", "DEFAULTS"]
 
 DEFAULTS = {"evrard": {"n": 5000, "t_end": 3.0, "u": 0.05},
             "explosion": {"n": 5000, "t_end": 5.0, "u": 0.05e-3}}
@@ -92,3 +92,42 @@ def tables(results: list[dict]) -> str:
     for i, h in enumerate(results[0]["history"]):
         lines.append(f"{h['t']:<22.4f}" + "".join(f"{r['history'][i]['dE/E']:>14.2e}" for r in results))
     return "\n".join(lines)
+
+
+def profiles(gas, edges=None) -> dict:
+    """Radial profiles about the centre of mass: density, radial velocity, entropy A = P / rho^gamma.
+
+    Mass-weighted means in log-spaced shells (default 0.01 .. 1, 24 shells),
+    with the particle scatter (standard deviation) of each.
+    """
+    edges = np.logspace(-2, 0, 25) if edges is None else np.asarray(edges)
+    m, x, v = gas.masses, gas.positions, gas.velocities
+    c = np.average(x, axis=0, weights=m)
+    vc = np.average(v, axis=0, weights=m)
+    d = x - c
+    r = np.linalg.norm(d, axis=1)
+    vr = np.einsum("ij,ij->i", v - vc, d) / np.maximum(r, 1e-300)
+    rho = gas.particles.raw("rho")
+    gamma = gas.parameters.gamma
+    A = (gamma - 1) * gas.particles.raw("u") * rho ** (1 - gamma)
+    shell = np.digitize(r, edges) - 1
+    out = {"r": np.sqrt(edges[1:] * edges[:-1])}
+    for name, q in (("rho", rho), ("vr", vr), ("A", A)):
+        mean, std = np.full(len(edges) - 1, np.nan), np.full(len(edges) - 1, np.nan)
+        for k in range(len(edges) - 1):
+            sel = shell == k
+            if sel.sum() >= 2:
+                mean[k] = np.average(q[sel], weights=m[sel])
+                std[k] = np.sqrt(np.average((q[sel] - mean[k]) ** 2, weights=m[sel]))
+        out[name], out[name + "_scatter"] = mean, std
+    return out
+
+
+def shock_radius(prof: dict) -> float:
+    """Outermost radius where the infall speed jumps: the steepest rise of v_r between shells."""
+    r, vr = prof["r"], prof["vr"]
+    ok = np.isfinite(vr)
+    r, vr = r[ok], vr[ok]
+    jump = np.diff(vr)  # infall (negative) outside, ~0 inside: v_r rises inward across the shock
+    k = int(np.argmin(jump))  # largest drop of v_r going outward
+    return float(np.sqrt(r[k] * r[k + 1]))

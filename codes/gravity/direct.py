@@ -173,12 +173,23 @@ class DirectGravity(ParticleGravityCode):
         return self._field(_as_points(points, f"{self.name}.field_at(points)"), None)
 
     def self_field(self, targets=None) -> Field:
+        return self.accelerations(targets)
+
+    def accelerations(self, targets=None, positions=None) -> Field:
+        """Field of all particles at particles ``targets`` (None: all), self term excluded.
+
+        ``positions`` (N,3), when given, are where every particle is for this
+        evaluation (a coupler's predicted positions); the particles are not moved.
+        """
         self._check_running()
         n = len(self.masses)
         idx = np.arange(n, dtype=np.int64) if targets is None else np.asarray(targets, dtype=np.int64)
         if idx.size and (idx.min() < 0 or idx.max() >= n):
-            raise ParticleError(f"{self.name}.self_field: target index out of range 0..{n - 1}")
-        return self._field(self.positions[idx], idx)
+            raise ParticleError(f"{self.name}.accelerations: target index out of range 0..{n - 1}")
+        src = self.positions if positions is None else _as_points(positions, f"{self.name}.accelerations(positions)")
+        if src.shape != (n, 3):
+            raise ParticleError(f"{self.name}.accelerations: positions must have shape ({n}, 3), got {src.shape}")
+        return self._field(src[idx], idx, sources=src)
 
     def potential(self) -> float:
         return 0.5 * float(np.dot(self.masses, self.self_field().potential))

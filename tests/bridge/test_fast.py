@@ -38,6 +38,33 @@ def test_collisionless_fast_is_a_second_order_block_step_leapfrog():
     assert errs[1] < tol("fast.plummer_energy")
 
 
+def test_fast_with_one_global_step_reproduces_the_bridge():
+    from bridge import Bridge
+    from codes.gravity import DirectGravity
+
+    dt, eps = 1 / 64, 0.05
+    a, b = plummer(60, seed=4), plummer(40, seed=5)
+    b.position = b.raw("position") + [2.0, 0, 0]
+    # Bridge: two codes with their own self-gravity, kicked by each other
+    ca, cb = DirectGravity(epsilon=eps, timestep=dt), DirectGravity(epsilon=eps, timestep=dt)
+    ca.particles.add_particles(a)
+    cb.particles.add_particles(b)
+    br = Bridge(timestep=dt)
+    br.add_system(ca, (cb,))
+    br.add_system(cb, (ca,))
+    # FAST: both as drift systems, all gravity from one code, one global step (huge step factor)
+    da, db = Collisionless(), Collisionless()
+    da.particles.add_particles(a)
+    db.particles.add_particles(b)
+    f = FAST(DirectGravity(epsilon=eps), [da, db], dt_max=dt, step_factor=1e6)
+    br.evolve_model(10 * dt)
+    f.evolve(10 * dt)
+    assert np.all(f.level == 0)
+    for bridged, fast in ((ca, da), (cb, db)):
+        assert np.allclose(fast.positions, bridged.positions, rtol=0, atol=tol("fast.bridge_atol"))
+        assert np.allclose(fast.velocities, bridged.velocities, rtol=0, atol=tol("fast.bridge_atol"))
+
+
 def test_fast_with_no_ratio_is_ind_bit_for_bit():
     out = {}
     for integ, m in (("fast", 0), ("ind", 10)):
@@ -78,9 +105,20 @@ def test_bad_setups_are_refused():
     with pytest.raises(ParameterError, match="accelerations"):
         FAST(object(), [gas], dt_max=0.1)
     f = FAST(TreeGravity(epsilon=0.02), [gas], dt_max=1 / 16)
-    with pytest.raises(TimeError, match="not on the timeline"):
-        f.evolve(0.1)
     with pytest.raises(TimeError, match="model_time"):
         f.evolve(-1.0)
-    f.evolve(1 / 16)
-    assert gas.synchronised.all() and f.model_time == 1 / 16
+    with pytest.raises(TimeError, match="too far"):
+        f.evolve(1e30)
+
+
+def test_evolve_ends_exactly_at_off_grid_times_with_everything_synchronised():
+    gas = gas_sphere(400)
+    dm = Collisionless()
+    dm.particles.add_particles(plummer(300, seed=3))
+    f = FAST(TreeGravity(epsilon=0.02, theta=0.5), [gas, dm], dt_max=1 / 16)
+    e0 = f.energy()["total"]
+    for t in (0.1, 1 / 3, 0.4):  # off the binary grid
+        f.evolve(t)
+        assert f.model_time == t and gas.time == t and dm.time == t
+        assert gas.synchronised.all()
+    assert abs(f.energy()["total"] / e0 - 1) < tol("fast.evrard_energy_t05")

@@ -1,6 +1,7 @@
 """Sod shock tube in a 3D periodic box against the exact Riemann solution (Toro ch. 4).
 
-The tube is codes.ic.shock_tube: bcc lattices of equal-mass particles, the
+The set-up and the error measure are the `sod` scene's (bridge/scenes/sod.py):
+the tube is codes.ic.shock_tube: bcc lattices of equal-mass particles, the
 left state on [0, 1), the right on [1, 2), periodic in all three directions;
 errors are measured on 0.6 < x < 1.4 at t = 0.2, which the waves from the
 second (mirrored) interface at x = 0 do not reach by then.
@@ -10,30 +11,8 @@ import numpy as np
 import pytest
 from helpers import tol
 
+from bridge.scenes.sod import l1_errors, run_tube
 from codes.analytic import riemann
-from codes.hydro import SPH
-from codes.ic import shock_tube
-
-
-def run_tube(n_left, gamma, left=(1.0, 1.0, 0.0), right=(0.125, 0.1, 0.0), t_end=0.2, cross=12, **params):
-    p, box, x0 = shock_tube(n_left, cross, gamma=gamma, left=left, right=right)
-    code = SPH(timestep=0.05, box=tuple(box), gamma=gamma, **params)
-    code.particles.add_particles(p)
-    code.evolve_model(0.0)
-    e0 = code.kinetic() + code.thermal()
-    code.evolve_model(t_end)
-    return code, x0, e0
-
-
-def l1_errors(code, x0, gamma, left, right, t, lo=0.6, hi=1.4):
-    x = code.particles.raw("position")[:, 0]
-    sel = (x > lo) & (x < hi)
-    rho = code.particles.raw("rho")[sel]
-    v = code.particles.raw("velocity")[sel, 0]
-    P = (gamma - 1.0) * rho * code.particles.raw("u")[sel]
-    sol = riemann((left[0], left[2], left[1]), (right[0], right[2], right[1]), gamma)
-    r_, u_, p_ = sol.sample(x[sel], t, x0)
-    return np.mean(np.abs(rho - r_)), np.mean(np.abs(v - u_)), np.mean(np.abs(P - p_))
 
 
 @pytest.mark.parametrize("gamma", [1.4, 5.0 / 3.0])
