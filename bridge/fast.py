@@ -246,10 +246,11 @@ class FAST:
     def evolve(self, t_end: float) -> None:
         """Advance every system to exactly ``t_end``, where every particle is synchronised.
 
-        Gravity steps run on the integer timeline up to its last tick before
-        ``t_end``; a ``t_end`` off the grid then takes one KDK step of less than
-        a tick for everyone (the hydro code does the same) and both grids are
-        re-anchored at ``t_end``.
+        ``t_end`` must lie on the timeline: the start time plus a multiple of
+        dt_max / 2**max_level (choose dt_max so that output times are multiples
+        of it, or of dt_max / 2**k for a small k). Ending elsewhere would force
+        every particle through steps of a tick or less, and the hydro code's
+        one-level-at-a-time growth rule would keep its steps tiny long after.
         """
         t_end = float(t_end)
         if not np.isfinite(t_end) or t_end < self._t:
@@ -257,8 +258,12 @@ class FAST:
         T_f = (t_end - self._origin) / self.tick
         if T_f > 2**62:
             raise TimeError(f"FAST: t_end = {t_end} is too far on this timeline (dt_max / 2**max_level ticks)")
-        T_end = int(np.floor(T_f + 1e-6))
-        if T_end == self._T and t_end == self._t:
+        T_end = int(round(T_f))
+        if abs(T_f - T_end) > 1e-6:
+            raise TimeError(f"FAST: t_end = {t_end} is not on the timeline (the start time plus multiples of "
+                            f"dt_max / 2**max_level = {self.tick:.6e}); choose output times that are multiples "
+                            "of dt_max")
+        if T_end == self._T:
             return
         t_wall = _time.perf_counter()
         top = 1 << self.max_level  # ticks per era
@@ -267,26 +272,9 @@ class FAST:
             stop = min((self._T // top + 1) * top, T_end)
             self._begin_era(stop)
             self._era(stop)
-        if T_f - T_end > 1e-6:
-            self._sub_tick(t_end)
-        self._t = t_end
         c = self.counters
         c.seconds_total += _time.perf_counter() - t_wall
         c.seconds_other = c.seconds_total - c.seconds_gravity - c.seconds_hydro
-
-    def _sub_tick(self, t_end: float) -> None:
-        """One KDK step of everyone from the last grid tick to an off-grid t_end; re-anchor there."""
-        idx = np.arange(self.n, dtype=np.int64)
-        if self._acc is None:
-            self._acc = self._gravity(idx)
-        h = t_end - (self._origin + self._T * self.tick)
-        self._kick(idx, 0.5 * h * self._acc)
-        for s in self.systems:  # the hydro code ends every particle's step at t_end and re-anchors
-            s.evolve(t_end)
-        self._acc = self._gravity(idx)
-        self._kick(idx, 0.5 * h * self._acc)
-        self._origin, self._T, self._t = t_end, 0, t_end
-        self._start_tick[:] = 0
 
     def _era(self, stop: int) -> None:
         """Gravity steps from the current tick to ``stop``; no opening kicks at ``stop``."""

@@ -111,14 +111,17 @@ def test_bad_setups_are_refused():
         f.evolve(1e30)
 
 
-def test_evolve_ends_exactly_at_off_grid_times_with_everything_synchronised():
+def test_evolve_ends_exactly_on_the_timeline_with_everything_synchronised():
     gas = gas_sphere(400)
     dm = Collisionless()
     dm.particles.add_particles(plummer(300, seed=3))
     f = FAST(TreeGravity(epsilon=0.02, theta=0.5), [gas, dm], dt_max=1 / 16)
     e0 = f.energy()["total"]
-    for t in (0.1, 1 / 3, 0.4):  # off the binary grid
+    for t in (3 / 64, 0.125, 0.3125):  # within eras and on their ends
         f.evolve(t)
         assert f.model_time == t and gas.time == t and dm.time == t
         assert gas.synchronised.all()
     assert abs(f.energy()["total"] / e0 - 1) < tol("fast.evrard_energy_t05")
+    with pytest.raises(TimeError, match="not on the timeline"):
+        f.evolve(0.4)
+    assert f.model_time == 0.3125
