@@ -1,8 +1,10 @@
-"""What every particle-holding gravity code shares: its particle set and the array layer.
+"""What every particle-holding code of point masses shares: its particle set and the array layer.
 
-A backend subclasses :class:`ParticleGravityCode` and writes ``field_at``,
-``self_field``, ``potential`` and ``evolve``; adding particles, validation,
-kicks and kinetic energy live here once.
+:class:`ParticleSystem` holds the particles (validated on add: finite, mass > 0)
+and implements positions, velocities, masses, kicks and kinetic energy once;
+the drift-only :class:`codes.collisionless.Collisionless` is one. A gravity
+backend subclasses :class:`ParticleGravityCode` and writes ``field_at``,
+``self_field``, ``potential`` and ``evolve``.
 """
 
 from __future__ import annotations
@@ -10,10 +12,10 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import ParticleError
-from ..interface import GravityCode
+from ..interface import Code, GravityCode, System
 from ..particles import Particles
 
-__all__ = ["ParticleGravityCode", "check_gravity_particles"]
+__all__ = ["ParticleGravityCode", "ParticleSystem", "check_gravity_particles"]
 
 
 def check_gravity_particles(name: str, mass: np.ndarray, pos: np.ndarray, vel: np.ndarray) -> None:
@@ -31,8 +33,8 @@ def check_gravity_particles(name: str, mass: np.ndarray, pos: np.ndarray, vel: n
         )
 
 
-class ParticleGravityCode(GravityCode):
-    """A gravity code that owns a :class:`Particles` set in its code units."""
+class ParticleSystem(Code, System):
+    """A code that owns a :class:`Particles` set of point masses in its code units."""
 
     def __init__(self, converter=None, **parameters):
         super().__init__(converter, **parameters)
@@ -94,3 +96,8 @@ class ParticleGravityCode(GravityCode):
     def kinetic(self) -> float:
         v = self.velocities
         return 0.5 * float(np.dot(self.masses, np.einsum("ij,ij->i", v, v)))
+
+
+class ParticleGravityCode(ParticleSystem, GravityCode):
+    """A gravity code that owns a :class:`Particles` set in its code units."""
+

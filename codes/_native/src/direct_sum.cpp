@@ -1,6 +1,8 @@
 // Direct summation kernel (see include/codes/direct_sum.hpp).
 #include "codes/direct_sum.hpp"
 
+#include "codes/common.hpp"
+
 #include <cmath>
 #include <vector>
 
@@ -15,30 +17,6 @@
 
 namespace direct {
 namespace {
-
-// GADGET-2 spline softening (Springel 2005 eq. 4; forcetree.c), u = r/h,
-// h = 2.8 eps. Returns f with a = -G m r_vec f, and w with phi = G m w.
-inline void spline_kernel(double r2, double h, double& f, double& w) {
-  const double r = std::sqrt(r2);
-  if (r >= h) {
-    const double rinv = 1.0 / r;
-    f = rinv * rinv * rinv;
-    w = -rinv;
-    return;
-  }
-  const double hinv = 1.0 / h;
-  const double h3inv = hinv * hinv * hinv;
-  const double u = r * hinv;
-  if (u < 0.5) {
-    f = h3inv * (32.0 / 3.0 + u * u * (32.0 * u - 38.4));
-    w = hinv * (-2.8 + u * u * (16.0 / 3.0 + u * u * (6.4 * u - 9.6)));
-  } else {
-    f = h3inv * (64.0 / 3.0 - 48.0 * u + 38.4 * u * u - 32.0 / 3.0 * u * u * u -
-                 1.0 / 15.0 / (u * u * u));
-    w = hinv * (1.0 / (15.0 * u) - 3.2 +
-                u * u * (32.0 / 3.0 + u * (-16.0 + u * (9.6 - 32.0 / 15.0 * u))));
-  }
-}
 
 // Scalar loop, any softening: the portable path and the AVX-512 kernel's tail.
 template <Softening S>
@@ -59,7 +37,7 @@ void one_target(const Params& p, const double* xi, std::int64_t self,
       f = rinv * rinv * rinv;
       w = -rinv;
     } else {
-      spline_kernel(r2, h, f, w);
+      codes::spline_fw(r2, h, f, w);
     }
     const double mf = sm[j] * f;
     ax += mf * dx;

@@ -1,6 +1,8 @@
 // SPH loops (see include/codes/sph.hpp). NumPy twins: codes/hydro/density.py.
 #include "codes/sph.hpp"
 
+#include "codes/common.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <vector>
@@ -14,14 +16,6 @@ namespace {
 
 constexpr double pi = 3.14159265358979323846;
 
-int n_threads(int threads) {
-#if defined(CODES_HAVE_OPENMP)
-  return threads > 0 ? threads : omp_get_max_threads();
-#else
-  (void)threads;
-  return 1;
-#endif
-}
 
 // 3D normalisation sigma of W = sigma / H^3 w(r/H) (Dehnen & Aly 2012, Table 1).
 inline double sigma(Kernel k) {
@@ -353,7 +347,7 @@ std::int64_t density_impl(const DensityParams& p, const TreeView& tree, std::int
   const std::vector<Group> groups = make_groups(m, tslot, pos_s, radius.data());
   const auto n_groups = static_cast<std::int64_t>(groups.size());
 #if defined(CODES_HAVE_OPENMP)
-#pragma omp parallel num_threads(n_threads(p.threads)) reduction(+ : pairs)
+#pragma omp parallel num_threads(codes::thread_count(p.threads)) reduction(+ : pairs)
 #endif
   {
     std::vector<Ngb> list;
@@ -517,7 +511,7 @@ std::int64_t force_impl(const ForceParams& p, const TreeView& tree, std::int64_t
   const std::vector<Group> groups = make_groups(m, tslot, pos_s, radius.data());
   const auto n_groups = static_cast<std::int64_t>(groups.size());
 #if defined(CODES_HAVE_OPENMP)
-#pragma omp parallel num_threads(n_threads(p.threads)) reduction(+ : pairs)
+#pragma omp parallel num_threads(codes::thread_count(p.threads)) reduction(+ : pairs)
 #endif
   {
     Candidates cand;
@@ -619,7 +613,7 @@ std::int64_t predict(const PredictParams& p, std::int64_t n, const std::int64_t*
   std::int64_t bad = n;
   const double gm1 = p.gamma - 1.0;
 #if defined(CODES_HAVE_OPENMP)
-#pragma omp parallel for schedule(static) num_threads(n_threads(p.threads)) reduction(min : bad)
+#pragma omp parallel for schedule(static) num_threads(codes::thread_count(p.threads)) reduction(min : bad)
 #endif
   for (std::int64_t k = 0; k < n; ++k) {
     const std::int64_t j = order[k];
@@ -660,7 +654,7 @@ std::int64_t predict(const PredictParams& p, std::int64_t n, const std::int64_t*
 void node_hmax(std::int64_t n_nodes, const std::int64_t* begin, const std::int64_t* end,
                const std::int64_t* next, const double* H_s, double* hmax, int threads) {
 #if defined(CODES_HAVE_OPENMP)
-#pragma omp parallel for schedule(static) num_threads(n_threads(threads))
+#pragma omp parallel for schedule(static) num_threads(codes::thread_count(threads))
 #endif
   for (std::int64_t i = 0; i < n_nodes; ++i) {
     if (next[i] != i + 1) continue;
@@ -686,7 +680,7 @@ std::int64_t limiter_scatter(const Box& box, const TreeView& tree, std::int64_t 
   const std::vector<Group> groups = make_groups(m, tslot, pos_s, radius.data());
   const auto n_groups = static_cast<std::int64_t>(groups.size());
 #if defined(CODES_HAVE_OPENMP)
-#pragma omp parallel num_threads(n_threads(threads)) reduction(+ : pairs)
+#pragma omp parallel num_threads(codes::thread_count(threads)) reduction(+ : pairs)
 #endif
   {
     std::vector<Ngb> list;

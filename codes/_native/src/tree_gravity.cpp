@@ -1,6 +1,8 @@
 // Barnes-Hut tree gravity (see include/codes/tree_gravity.hpp).
 #include "codes/tree_gravity.hpp"
 
+#include "codes/common.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <vector>
@@ -16,6 +18,9 @@
 
 namespace tree_gravity {
 namespace {
+
+using codes::spline_fw;
+using codes::thread_count;
 
 constexpr int W = 8;  // list padding: one AVX-512 register of doubles
 
@@ -36,38 +41,6 @@ constexpr std::int64_t min_parallel_targets = 2048;
 // double.
 constexpr double single_near = 1.0 / 16.0, single_far = 1e4;
 
-int thread_count(int threads) {
-#if defined(CODES_HAVE_OPENMP)
-  return threads > 0 ? threads : omp_get_max_threads();
-#else
-  (void)threads;
-  return 1;
-#endif
-}
-
-// GADGET-2 spline softening, h = 2.8 eps (Springel 2005 eq. 4): f with
-// a = -m r_vec f and w with phi = m w; the same law as direct_sum.cpp.
-inline void spline_fw(double r2, double h, double& f, double& w) {
-  const double r = std::sqrt(r2);
-  if (r >= h) {
-    const double rinv = 1.0 / r;
-    f = rinv * rinv * rinv;
-    w = -rinv;
-    return;
-  }
-  const double hinv = 1.0 / h;
-  const double h3inv = hinv * hinv * hinv;
-  const double u = r * hinv;
-  if (u < 0.5) {
-    f = h3inv * (32.0 / 3.0 + u * u * (32.0 * u - 38.4));
-    w = hinv * (-2.8 + u * u * (16.0 / 3.0 + u * u * (6.4 * u - 9.6)));
-  } else {
-    f = h3inv * (64.0 / 3.0 - 48.0 * u + 38.4 * u * u - 32.0 / 3.0 * u * u * u -
-                 1.0 / 15.0 / (u * u * u));
-    w = hinv * (1.0 / (15.0 * u) - 3.2 +
-                u * u * (32.0 / 3.0 + u * (-16.0 + u * (9.6 - 32.0 / 15.0 * u))));
-  }
-}
 
 // Interaction lists of one target group, structure of arrays, padded to a
 // multiple of W with massless entries (eps = 1 keeps them finite). In mixed
