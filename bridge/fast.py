@@ -205,14 +205,30 @@ class FAST:
             if gas.any():
                 self._set_ceilings(idx[gas], new[gas])
                 new[gas] = self._hydro_levels(idx[gas])
-            return new
-        kh = np.zeros(len(idx), dtype=np.int64)
+        else:
+            kh = np.zeros(len(idx), dtype=np.int64)
+            if gas.any():
+                kh[gas] = self._hydro_levels(idx[gas])
+            new = self._fit(self._new_levels(idx, acc, old, now, kh), now, stop)
+            if gas.any():
+                self._set_ceilings(idx[gas], new[gas])
         if gas.any():
-            kh[gas] = self._hydro_levels(idx[gas])
-        new = self._fit(self._new_levels(idx, acc, old, now, kh), now, stop)
-        if gas.any():
-            self._set_ceilings(idx[gas], new[gas])
+            self._predict_with(idx[gas], acc[gas], now, new[gas])
         return new
+
+    def _predict_with(self, gas_idx, acc, now: int, level) -> None:
+        """Tell the hydro code the gravity acceleration of each gas particle's new gravity step.
+
+        It evaluates its velocity-dependent terms with v + a_g (t - t_mid), t_mid
+        the midpoint of the gravity step: the unsplit velocity (design.md's
+        pitfall 3, the forgotten gravity half kick in the predictors).
+        """
+        t_mid = self._origin + (now + 0.5 * np.left_shift(np.int64(1), self.max_level - level)) * self.tick
+        for s, sl in zip(self.systems, self._slices, strict=True):
+            if isinstance(s, HydroCode):
+                sel = (gas_idx >= sl.start) & (gas_idx < sl.stop)
+                if sel.any():
+                    s.set_velocity_prediction(gas_idx[sel] - sl.start, acc[sel], t_mid[sel])
 
     # ---------------------------------------------------------------- run
     @property
@@ -259,7 +275,7 @@ class FAST:
         if T_f > 2**62:
             raise TimeError(f"FAST: t_end = {t_end} is too far on this timeline (dt_max / 2**max_level ticks)")
         T_end = int(round(T_f))
-        if abs(T_f - T_end) > 1e-6:
+        if abs(T_f - T_end) > 1e-6 + 1e-12 * T_f:  # the round-off of t / tick grows with T_f
             raise TimeError(f"FAST: t_end = {t_end} is not on the timeline (the start time plus multiples of "
                             f"dt_max / 2**max_level = {self.tick:.6e}); choose output times that are multiples "
                             "of dt_max")

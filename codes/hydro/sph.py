@@ -137,6 +137,8 @@ class SPH(HydroCode):
         self._t = 0.0
         self._dirty = True  # internal state must be (re)built from the particle set
         self._ceiling = np.zeros(0)
+        self._a_ext = None  # a coupler's acceleration for velocity prediction only (set_velocity_prediction)
+        self._t_ext = None
         self.injected_energy = 0.0  # ledger: sum of m du handed to inject_energy (code units)
 
     # ------------------------------------------------------------------ particles
@@ -303,6 +305,32 @@ class SPH(HydroCode):
         self._t1[s_idx] = self._T + ts.level_ticks(s_k, L)
         self._wake(idx[~sync], k[~sync])
 
+    def set_velocity_prediction(self, indices, acc, t_ref) -> None:
+        """An acceleration from outside this code (gravity under FAST) used only to predict velocities.
+
+        The velocity-dependent terms (du/dt, viscosity, v_sig, div v, curl v)
+        are evaluated with v + acc (t - t_ref) instead of the code's own
+        velocity v, which under an impulse splitting carries a coupler's kicks
+        in lumps: with acc the gravity acceleration and t_ref the midpoint of
+        the gravity step, v + acc (t - t_ref) is the unsplit velocity to first
+        order, and without it every evaluation at a gravity step end would see
+        velocities short of the closing half kick (a first-order error in the
+        compression work; docs/results/evrard.md). Kicks, positions and the
+        energy are unchanged: this enters the evaluation only.
+        """
+        self._check_running()
+        idx = self._indices(indices, "set_velocity_prediction")
+        acc = np.asarray(acc, dtype=np.float64)
+        t_ref = np.broadcast_to(np.asarray(t_ref, dtype=np.float64), idx.shape)
+        if acc.shape != (len(idx), 3) or not (np.isfinite(acc).all() and np.isfinite(t_ref).all()):
+            raise ParticleError(f"{self.name}.set_velocity_prediction: acc must be finite with shape "
+                                f"({len(idx)}, 3) and t_ref finite")
+        n = len(self.particles)
+        if self._a_ext is None:
+            self._a_ext, self._t_ext = np.zeros((n, 3)), np.zeros(n)
+        self._a_ext[idx] = acc
+        self._t_ext[idx] = t_ref
+
     def inject_energy(self, indices, du) -> None:
         """Add specific energy ``du`` to ``indices`` at model_time, with the prompt response.
 
@@ -437,6 +465,8 @@ class SPH(HydroCode):
         self._cap = np.full(n, -1, dtype=np.int64)  # limiter cap on the next level (-1: none)
         if len(self._ceiling) != n:
             self._ceiling = np.full(n, np.inf)
+        if self._a_ext is not None and len(self._a_ext) != n:
+            self._a_ext, self._t_ext = None, None
         self._box = np.zeros(3) if p.box is None else np.asarray(p.box, dtype=np.float64).copy()
         self._periodic = p.box is not None
         for name in ("pos_s", "vel_s"):
@@ -557,6 +587,11 @@ class SPH(HydroCode):
             self._build_tree(t_now)
         else:
             self._predict(t_now)
+        if self._a_ext is not None:
+            # the velocities the terms below see: with a coupler's acceleration (set_velocity_prediction);
+            # the published and committed velocities never carry it
+            o = self._order
+            self._vel_s += self._a_ext[o] * (t_now - self._t_ext[o])[:, None]
         self._refresh_bounds()
         tr = self._tree
         act = act[np.argsort(self._slot[act], kind="stable")]  # Morton order: the C++ loops walk per group

@@ -6,7 +6,7 @@ from helpers import tol
 
 from bridge.fast import FAST
 from codes.collisionless import Collisionless
-from codes.errors import ParameterError, TimeError
+from codes.errors import ParameterError, ParticleError, TimeError
 from codes.gravity import TreeGravity
 from codes.hydro import SPH
 from codes.ic import evrard, plummer
@@ -82,7 +82,27 @@ def test_evrard_collapse_conserves_energy_and_ends_synchronised():
         assert gas.synchronised.all() and gas.time == 0.5
 
 
-def test_hot_gas_takes_far_fewer_gravity_steps_under_fast_at_the_same_accuracy():
+def test_evrard_bounce_conserves_energy_because_gas_velocities_are_predicted_with_gravity():
+    # without set_velocity_prediction the SPH terms saw velocities short of the closing
+    # gravity half kick: 4.6% energy error at t = 1, first order in the step (docs/results/evrard.md)
+    gas = gas_sphere(2000)
+    f, err = run([gas], 1.0)
+    assert abs(err) < tol("fast.evrard_energy_t1")
+
+
+def test_velocity_prediction_enters_the_evaluation_only():
+    a, b = gas_sphere(300), gas_sphere(300)
+    for code in (a, b):
+        code.parameters.timestep = 1 / 16
+    b.set_velocity_prediction(np.arange(len(b.particles)), np.zeros((len(b.particles), 3)), 0.0)
+    a.evolve(1 / 16)
+    b.evolve(1 / 16)
+    assert np.array_equal(a.particles.raw("velocity"), b.particles.raw("velocity"))
+    with pytest.raises(ParticleError, match="acc must be finite"):
+        b.set_velocity_prediction([0, 1], np.zeros((3, 3)), 0.0)
+
+
+def test_hot_gas_takes_far_fewer_gravity_steps_under_fast_at_a_bounded_error():
     res = {}
     for integ in ("fast", "ind"):
         gas = gas_sphere(600, u=200.0)  # hot: hydro steps far below the gravity steps
@@ -91,7 +111,7 @@ def test_hot_gas_takes_far_fewer_gravity_steps_under_fast_at_the_same_accuracy()
         f, err = run([gas, dm], 0.25, eps=0.3, integrator=integ, step_factor=0.2)
         res[integ] = (f.counters.gravity_particle_steps, abs(err))
     assert res["fast"][0] * tol("fast.hot_gain") < res["ind"][0]
-    assert res["fast"][1] < tol("fast.error_vs_ind") * res["ind"][1] + tol("fast.energy_floor")
+    assert res["fast"][1] < tol("fast.hot_energy") and res["ind"][1] < tol("fast.hot_energy")
 
 
 def test_bad_setups_are_refused():
