@@ -5,6 +5,7 @@
                                           [--json FILE]
     python -m bridge run cluster_in_galaxy [--t-end MYR] [--n N] [--n-galaxy N] [--galaxy-code rebound|direct]
     python -m bridge run sod               # SPH alone against the exact Riemann solution, three resolutions
+    python -m bridge run sedov [--n N]     # SPH alone against the Sedov-Taylor similarity solution
     python -m bridge run plummer [--n N] [--t-end T]   # the tree code's block steps alone
     python -m bridge bench direct         # direct-summation benchmark table
     python -m bridge bench tree           # tree gravity vs pytreegrav and rebound (--sizes 1e4,1e5 --thetas 0.7)
@@ -54,7 +55,7 @@ def main(argv=None) -> int:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command")
     run = sub.add_parser("run", help="run a scene")
-    run.add_argument("scene", choices=[*FAST_SCENES, "cluster_in_galaxy", "sod", "plummer"])
+    run.add_argument("scene", choices=[*FAST_SCENES, "cluster_in_galaxy", "sod", "sedov", "plummer"])
     run.add_argument("--t-end", type=float, default=None, help="end time (the scene's default)")
     run.add_argument("--n", type=int, default=None, help="particles (the scene's default)")
     run.add_argument("--outputs", type=int, default=5, help="rows in the energy table (default 5)")
@@ -100,6 +101,10 @@ def main(argv=None) -> int:
         from .scenes import sod
 
         print(sod.table(sod.run(t_end=0.2 if args.t_end is None else args.t_end)))
+    elif args.scene == "sedov":
+        from .scenes import sedov
+
+        print(sedov.table(sedov.run(n=32 if args.n is None else round(args.n ** (1 / 3)))))
     elif args.scene == "plummer":
         from .scenes import plummer
 

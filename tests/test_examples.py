@@ -76,8 +76,9 @@ def test_gravity_only_and_hydro_only_scenes_report_their_errors(capsys):
 
     assert main(["run", "plummer", "--n", "300", "--t-end", "0.5", "--outputs", "1"]) == 0
     assert main(["run", "sod", "--t-end", "0.05"]) == 0
+    assert main(["run", "sedov", "--n", "4096"]) == 0
     out = capsys.readouterr().out
-    assert "scene plummer" in out and "scene sod" in out and "L1 rho" in out
+    assert "scene plummer" in out and "scene sod" in out and "L1 rho" in out and "scene sedov" in out
 
 
 def test_command_line_refuses_bad_arguments(capsys):

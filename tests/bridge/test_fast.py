@@ -145,3 +145,16 @@ def test_evolve_ends_exactly_on_the_timeline_with_everything_synchronised():
     with pytest.raises(TimeError, match="not on the timeline"):
         f.evolve(0.4)
     assert f.model_time == 0.3125
+
+
+@pytest.mark.slow
+def test_evrard_30k_through_t3_conserves_energy_and_places_the_shock():
+    from bridge.scenes import evrard as sc
+
+    system, gas, _ = sc.build("evrard", 30000, "fast", dt_max=0.05)
+    e0 = system.energy()["total"]
+    system.evolve(0.8)
+    r_shock = sc.shock_radius(sc.profiles(gas))
+    assert tol("fast.shock_lo") < r_shock < tol("fast.shock_hi")
+    system.evolve(3.0)
+    assert abs(system.energy()["total"] / e0 - 1) < tol("fast.evrard_energy_t3")
