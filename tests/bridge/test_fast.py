@@ -1,5 +1,7 @@
 """FAST and its Ind baseline: the split integrator on real codes (SPH, tree, collisionless)."""
 
+import itertools
+
 import numpy as np
 import pytest
 from helpers import tol
@@ -158,3 +160,19 @@ def test_evrard_30k_through_t3_conserves_energy_and_places_the_shock():
     assert tol("fast.shock_lo") < r_shock < tol("fast.shock_hi")
     system.evolve(3.0)
     assert abs(system.energy()["total"] / e0 - 1) < tol("fast.evrard_energy_t3")
+
+
+def test_self_gravitating_gas_converges_at_second_order_in_the_step():
+    # one global step for gravity and hydro (huge step factor, CFL out of the way), a smooth
+    # phase of the collapse: successive halvings of dt shrink the trajectory change ~4x
+    xs = []
+    for dt in (1 / 32, 1 / 64, 1 / 128):
+        gas = SPH(cfl=10.0, energy_factor=100.0)
+        gas.particles.add_particles(evrard(500))
+        f = FAST(TreeGravity(epsilon=0.05, theta=0.3, kernel="double"), [gas], dt_max=dt, step_factor=1e6)
+        f.evolve(0.25)
+        assert np.all(gas.levels == 0)
+        xs.append(gas.particles.raw("position").copy())
+    d = [np.sqrt(np.mean(np.sum((a - b) ** 2, axis=1))) for a, b in itertools.pairwise(xs)]
+    order = np.log2(d[0] / d[1])
+    assert tol("fast.order_min") < order < tol("fast.order_max")
