@@ -7,6 +7,7 @@
     python -m bridge run sod               # SPH alone against the exact Riemann solution, three resolutions
     python -m bridge run sedov [--n N]     # SPH alone against the Sedov-Taylor similarity solution
     python -m bridge run plummer [--n N] [--t-end T]   # the tree code's block steps alone
+    python -m bridge report evrard|explosion [--n N] [--t-end T] [--out DIR]   # error against run time
     python -m bridge bench direct         # direct-summation benchmark table
     python -m bridge bench tree           # tree gravity vs pytreegrav and rebound (--sizes 1e4,1e5 --thetas 0.7)
     python -m bridge bench sph            # SPH density + force step table (--sizes 1e4,1e5)
@@ -64,6 +65,11 @@ def main(argv=None) -> int:
     run.add_argument("--json", default=None, help="FAST scenes: write tables, history and parameters here")
     run.add_argument("--n-galaxy", type=int, default=1000, help="cluster_in_galaxy: galaxy particles")
     run.add_argument("--galaxy-code", choices=["rebound", "direct"], default="rebound")
+    rep = sub.add_parser("report", help="work-precision sweep of a FAST scene (FAST and Ind)")
+    rep.add_argument("scene", choices=list(FAST_SCENES))
+    rep.add_argument("--n", type=int, default=2000, help="particles (default 2000)")
+    rep.add_argument("--t-end", type=float, default=1.0, help="end time (default 1)")
+    rep.add_argument("--out", default="docs/results", help="directory for the table and plot (default docs/results)")
     bench = sub.add_parser("bench", help="run a benchmark")
     bench.add_argument("name", choices=["direct", "sph", "tree"])
     bench.add_argument("--sizes", type=lambda s: [int(float(v)) for v in s.split(",")], default=None,
@@ -85,6 +91,13 @@ def main(argv=None) -> int:
                 parser.error("--thetas is for the tree bench, each within (0, 1.5]")
             kwargs["thetas"] = tuple(args.thetas)
         print(BENCHES[args.name](**kwargs))
+        return 0
+    if args.command == "report":
+        from .report import sweep, write
+
+        if args.n <= 0 or args.t_end <= 0:
+            parser.error("--n and --t-end must be > 0")
+        print(write(sweep(args.scene, args.n, args.t_end), args.scene, args.out, args.n, args.t_end))
         return 0
     if args.command is None:
         d = DEFAULT

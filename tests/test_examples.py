@@ -81,6 +81,14 @@ def test_gravity_only_and_hydro_only_scenes_report_their_errors(capsys):
     assert "scene plummer" in out and "scene sod" in out and "L1 rho" in out and "scene sedov" in out
 
 
+def test_report_writes_a_work_precision_table(tmp_path, capsys):
+    from bridge.__main__ import main
+
+    assert main(["report", "evrard", "--n", "300", "--t-end", "0.125", "--out", str(tmp_path)]) == 0
+    table = (tmp_path / "report_evrard.md").read_text()
+    assert table.count("| fast |") == 9 and table.count("| ind |") == 9
+
+
 def test_command_line_refuses_bad_arguments(capsys):
     from bridge.__main__ import main
 
