@@ -1,6 +1,6 @@
 """Command line: ``python -m bridge`` runs the default scene and prints its tables.
 
-    python -m bridge                      # default: a short Evrard collapse, FAST and Ind side by side
+    python -m bridge                      # default: a short explosion run (N = 8000), FAST and Ind side by side
     python -m bridge run evrard|explosion [--integrator fast|ind|both] [--n N] [--t-end T] [--outputs K]
                                           [--json FILE]
     python -m bridge run cluster_in_galaxy [--t-end MYR] [--n N] [--n-galaxy N] [--galaxy-code rebound|direct]
@@ -25,7 +25,7 @@ import sys
 import astropy.units as u
 
 FAST_SCENES = ("evrard", "explosion")
-DEFAULT = {"scene": "evrard", "n": 2000, "t_end": 0.5, "outputs": 4, "integrator": "both"}
+DEFAULT = {"scene": "explosion", "n": 8000, "t_end": 0.5, "outputs": 4, "integrator": "both"}
 
 
 def _run_cluster(args) -> None:
@@ -101,7 +101,8 @@ def main(argv=None) -> int:
         return 0
     if args.command is None:
         d = DEFAULT
-        print("default scene: a short Evrard collapse (python -m bridge run evrard --help for more)")
+        print("default scene: a short run of the explosion test of Saitoh & Makino (2010), FAST beside Ind "
+              "(python -m bridge run --help for more)")
         _run_fast(d["scene"], d["n"], d["t_end"], d["outputs"], d["integrator"], None)
         return 0
     for field in ("t_end", "n", "n_galaxy", "outputs"):
