@@ -43,7 +43,7 @@ from .units import (
     to_code,
 )
 
-__all__ = ["FieldSpec", "FIELDS", "declare_field", "Particles", "ParticlesSubset", "Channel"]
+__all__ = ["FieldSpec", "FIELDS", "declare_field", "check_finite", "Particles", "ParticlesSubset", "Channel"]
 
 
 @dataclass(frozen=True)
@@ -70,6 +70,15 @@ def declare_field(name: str, dtype=np.float64, width: int = 1, dim: Dim = DIMENS
     spec = FieldSpec(name, np.dtype(dtype).type, width, dim, doc, default, non_negative)
     FIELDS[name] = spec
     return spec
+
+
+def check_finite(owner: str, **arrays) -> None:
+    """Refuse the first non-finite value among the named per-particle arrays, naming field and particle."""
+    for field, arr in arrays.items():
+        bad = ~np.isfinite(arr)
+        if bad.any():
+            i = int(np.argwhere(bad)[0][0])
+            raise ParticleError(f"{owner}: particle {i} has a non-finite {field}; every {field} must be finite")
 
 
 declare_field("mass", dim=MASS, doc="particle mass", non_negative=True)

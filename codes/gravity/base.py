@@ -13,18 +13,14 @@ import numpy as np
 
 from ..errors import ParticleError
 from ..interface import Code, GravityCode, System
-from ..particles import Particles
+from ..particles import Particles, check_finite
 
 __all__ = ["ParticleGravityCode", "ParticleSystem", "check_gravity_particles"]
 
 
 def check_gravity_particles(name: str, mass: np.ndarray, pos: np.ndarray, vel: np.ndarray) -> None:
     """Refuse what a gravity code cannot integrate, naming the field and particle."""
-    for field, arr in (("position", pos), ("velocity", vel), ("mass", mass)):
-        bad = ~np.isfinite(arr)
-        if bad.any():
-            i = int(np.argwhere(bad)[0][0])
-            raise ParticleError(f"{name}: particle {i} has a non-finite {field}; every {field} must be finite")
+    check_finite(name, position=pos, velocity=vel, mass=mass)
     if mass.size and mass.min() <= 0:
         i = int(np.argmin(mass))
         raise ParticleError(

@@ -32,7 +32,7 @@ import numpy as np
 from .._native import _core
 from ..errors import ParameterError, ParticleError, StateError, TimeError
 from ..interface import HydroCode, Parameter, non_negative, non_negative_int, positive
-from ..particles import Particles
+from ..particles import Particles, check_finite
 from ..registry import register
 from ..units import SPEED, TIME
 from . import timestep as ts
@@ -159,11 +159,7 @@ class SPH(HydroCode):
     def _validate(self, mass, pos, vel, u, h):
         """Refuse what the code cannot integrate, naming the field, the particle and the fix."""
         name = self.name
-        for field, arr in (("position", pos), ("velocity", vel), ("mass", mass), ("u", u), ("h", h)):
-            bad = ~np.isfinite(arr)
-            if bad.any():
-                i = int(np.argwhere(bad)[0][0])
-                raise ParticleError(f"{name}: particle {i} has a non-finite {field}; every {field} must be finite")
+        check_finite(name, position=pos, velocity=vel, mass=mass, u=u, h=h)
         if mass.size and mass.min() <= 0:
             i = int(np.argmin(mass))
             raise ParticleError(f"{name}: particle {i} has mass {mass[i]}; gas particles need mass > 0")
@@ -484,7 +480,6 @@ class SPH(HydroCode):
         return 1 if work < serial_below else self.parameters.threads
 
     def _predict(self, t: float):
-        p = self.parameters
         c = self.counters
         t0 = _time.perf_counter()
         eos = self._eos

@@ -96,10 +96,16 @@ def test_velocity_prediction_enters_the_evaluation_only():
     a, b = gas_sphere(300), gas_sphere(300)
     for code in (a, b):
         code.parameters.timestep = 1 / 16
-    b.set_velocity_prediction(np.arange(len(b.particles)), np.zeros((len(b.particles), 3)), 0.0)
+    n = len(b.particles)
+    b.set_velocity_prediction(np.arange(n), np.zeros((n, 3)), 0.0)
     a.evolve(1 / 16)
     b.evolve(1 / 16)
-    assert np.array_equal(a.particles.raw("velocity"), b.particles.raw("velocity"))
+    assert np.array_equal(a.particles.raw("velocity"), b.particles.raw("velocity"))  # zero acc: no effect
+    # a real acceleration changes the evaluation, never the published (committed) velocities
+    b.set_velocity_prediction(np.arange(n), np.full((n, 3), 5.0), 1 / 16)
+    b.evolve(2 / 16)
+    sync = b.synchronised
+    assert sync.any() and np.array_equal(b.particles.raw("velocity")[sync], b._v0[sync])
     with pytest.raises(ParticleError, match="acc must be finite"):
         b.set_velocity_prediction([0, 1], np.zeros((3, 3)), 0.0)
 
