@@ -40,11 +40,19 @@ def _run_cluster(args) -> None:
     print(scene.table(rows))
 
 
+def _progress(scene: str, integrator: str, row: dict) -> None:
+    """One line per output on a terminal (stderr); silent otherwise."""
+    if sys.stderr.isatty():
+        print(f"{scene} {integrator}: t = {row['t']:.4g}  dE/E = {row['dE/E']:+.2e}  wall {row['wall']:.1f} s",
+              file=sys.stderr, flush=True)
+
+
 def _run_fast(scene_name, n, t_end, outputs, integrator, json_file) -> None:
     from .scenes import evrard as scene
 
     which = ("fast", "ind") if integrator == "both" else (integrator,)
-    results = [scene.run(scene_name, n=n, t_end=t_end, outputs=outputs, integrator=i) for i in which]
+    results = [scene.run(scene_name, n=n, t_end=t_end, outputs=outputs, integrator=i, progress=_progress)
+               for i in which]
     print(scene.tables(results))
     if json_file:
         with open(json_file, "w") as f:

@@ -46,6 +46,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from codes.errors import ParameterError, TimeError
+from codes.hydro.timestep import aligned_level
 from codes.interface import HydroCode, System
 from codes.particles import Particles
 from codes.timeline import SNAP
@@ -196,15 +197,21 @@ class FAST:
 
         FAST: the gravity rules, capped at max_ratio_level above the hydro level;
         the hydro ceiling is the gravity step. Ind: the hydro ceiling is the
-        desired gravity step and the gravity step of gas is then the hydro step
-        the code takes (dt = min(dt_g, dt_h)).
+        gravity criterion's step itself and the gravity step of gas is the
+        hydro step the code then takes (dt = min(dt_g, dt_h)).
         """
         gas = self._gas[idx]
         if self.integrator == "ind":
             new = self._fit(self._new_levels(idx, acc, old, now, None), now, stop)
             if gas.any():
-                self._set_ceilings(idx[gas], new[gas])
-                new[gas] = self._hydro_levels(idx[gas])
+                # Not the gravity growth rule on top of the hydro code's own: the two
+                # one-level-per-aligned-tick rules, a step apart, lock a particle at its
+                # deepest level forever. The hydro code aligns its steps; a level whose
+                # steps divide `stop` keeps every step inside the era.
+                g = idx[gas]
+                want = self._desired(acc[gas], g, self._origin + now * self.tick)
+                self._set_ceilings(g, np.maximum(want, aligned_level(stop, self.max_level)))
+                new[gas] = self._hydro_levels(g)
         else:
             kh = np.zeros(len(idx), dtype=np.int64)
             if gas.any():
@@ -322,13 +329,18 @@ class FAST:
 
     # ---------------------------------------------------------------- diagnostics
     def energy(self) -> dict:
-        """Kinetic, thermal, potential (W) and injected energy at model_time (all synchronised)."""
+        """Kinetic, thermal, potential (W), injected and radiated energy at model_time (all synchronised).
+
+        ``budget`` = total - injected + radiated is what the integration conserves
+        (heating adds, cooling removes energy through the hydro code's ledgers)."""
         idx = None
         pot = self.gravity.accelerations(idx, positions=self._positions()).potential
         m = np.concatenate([s.masses for s in self.systems])
         kinetic = sum(s.kinetic() for s in self.systems)
         thermal = sum(s.thermal() for s in self.systems if isinstance(s, HydroCode))
         injected = sum(getattr(s, "injected_energy", 0.0) for s in self.systems)
+        radiated = sum(getattr(s, "radiated_energy", 0.0) for s in self.systems)
         W = 0.5 * float(np.dot(m, pot))
-        return {"kinetic": kinetic, "thermal": thermal, "potential": W, "injected": injected,
-                "total": kinetic + thermal + W}
+        total = kinetic + thermal + W
+        return {"kinetic": kinetic, "thermal": thermal, "potential": W, "injected": injected, "radiated": radiated,
+                "total": total, "budget": total - injected + radiated}

@@ -48,8 +48,13 @@ def build(name: str = "evrard", n: int = 5000, integrator: str = "fast", cfl: fl
 
 
 def run(name: str = "evrard", n: int | None = None, t_end: float | None = None, outputs: int = 6,
-        integrator: str = "fast", **kw) -> dict:
-    """Evolve the scene; the energy history, Tables 1-2 and the parameters."""
+        integrator: str = "fast", keep_state: bool = False, progress=lambda *a: None, **kw) -> dict:
+    """Evolve the scene; the energy history, Tables 1-2 and the parameters.
+
+    ``keep_state``: also return the final gas positions (``result["state"]``,
+    for comparison with a reference run; not JSON-serialisable).
+    ``progress(scene, integrator, row)`` is called after each output (the CLI
+    prints it on a TTY)."""
     d = DEFAULTS[name]
     n = d["n"] if n is None else n
     t_end = d["t_end"] if t_end is None else t_end
@@ -61,10 +66,11 @@ def run(name: str = "evrard", n: int | None = None, t_end: float | None = None, 
     for t in times:
         system.evolve(float(t))
         e = system.energy()
-        history.append({"t": float(t), "dE/E": (e["total"] - e0["total"] - e["injected"] + e0["injected"])
-                        / abs(e0["total"]), "wall": time.perf_counter() - t0})
+        history.append({"t": float(t), "dE/E": (e["budget"] - e0["budget"]) / abs(e0["total"]),
+                        "wall": time.perf_counter() - t0})
+        progress(name, integrator, history[-1])
     c, hc, tc = system.counters, gas.counters, gravity.tree_counters
-    return {
+    out = {
         "scene": name, "integrator": integrator, "n": len(gas.particles), "t_end": float(times[-1]),
         "parameters": {"cfl": gas.parameters.cfl, "step_factor": system.step_factor, "theta": gravity.parameters.theta,
                        "eps": gravity.parameters.epsilon, "dt_max": system.dt_max,
@@ -76,6 +82,9 @@ def run(name: str = "evrard", n: int | None = None, t_end: float | None = None, 
         "table2": {"gravity steps": c.gravity_steps, "N_int,grav": c.gravity_particle_steps,
                    "hydro steps": hc.steps, "N_int,hydro": hc.particle_steps, "tree builds": tc.builds},
     }
+    if keep_state:
+        out["state"] = {"position": gas.positions.copy()}
+    return out
 
 
 def tables(results: list[dict]) -> str:

@@ -122,6 +122,27 @@ def test_hot_gas_takes_far_fewer_gravity_steps_under_fast_at_a_bounded_error():
     assert res["fast"][1] < tol("fast.hot_energy") and res["ind"][1] < tol("fast.hot_energy")
 
 
+@pytest.mark.parametrize("factor", [1e4, 1e5, 1e6])
+def test_huge_injection_into_one_particle_runs_with_bounded_energy_error_in_both_integrators(factor):
+    res = {}
+    for integ in ("fast", "ind"):
+        gas = gas_sphere(1000)
+        f = FAST(TreeGravity(epsilon=0.02, theta=0.5), [gas], dt_max=1 / 16, integrator=integ, max_level=40)
+        e0 = f.energy()
+        i = int(np.argmax(gas.particles.raw("rho")))
+        gas.inject_energy([i], factor * gas.particles.raw("u")[i])  # 1e4..1e6 times its thermal energy
+        deep = int(gas.levels.max())
+        f.evolve(0.25)
+        e = f.energy()
+        res[integ] = gas.counters.steps
+        assert deep >= 6  # the heated particle's hydro step fell by >= 2^6
+        assert np.isfinite(gas.positions).all() and (gas.particles.raw("u") > 0).all()
+        assert abs(e["budget"] - e0["budget"]) / (abs(e0["total"]) + e["injected"]) < tol("fast.injection_energy")
+    # the same hydro work: Ind once locked a heated particle at its deepest level (two
+    # one-level growth rules a step apart), taking 24x FAST's hydro steps at 1e6
+    assert abs(res["ind"] - res["fast"]) <= tol("fast.injection_hydro_steps") * res["fast"]
+
+
 def test_bad_setups_are_refused():
     gas = gas_sphere(200)
     with pytest.raises(ParameterError, match="integrator"):
