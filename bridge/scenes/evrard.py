@@ -20,6 +20,7 @@ from codes.hydro import SPH
 from codes.ic import evrard
 
 from ..fast import FAST
+from .tables import tables
 
 __all__ = ["build", "run", "tables", "profiles", "shock_radius", "DEFAULTS"]
 
@@ -85,22 +86,6 @@ def run(name: str = "evrard", n: int | None = None, t_end: float | None = None, 
     if keep_state:
         out["state"] = {"position": gas.positions.copy()}
     return out
-
-
-def tables(results: list[dict]) -> str:
-    """Tables 1 and 2 and the energy error, one column per run (e.g. FAST beside Ind)."""
-    head = f"{'':<22}" + "".join(f"{r['integrator']:>14}" for r in results)
-    lines = [f"scene {results[0]['scene']}: N = {results[0]['n']} gas particles, t_end = {results[0]['t_end']}",
-             "", "Table 1: wall time [s]", head]
-    for k in results[0]["table1"]:
-        lines.append(f"{k:<22}" + "".join(f"{r['table1'][k]:>14.3f}" for r in results))
-    lines += ["", "Table 2: work", head]
-    for k in results[0]["table2"]:
-        lines.append(f"{k:<22}" + "".join(f"{r['table2'][k]:>14d}" for r in results))
-    lines += ["", "energy error (E - E0 - injected) / |E0| against time", f"{'t':<22}" + head[22:]]
-    for i, h in enumerate(results[0]["history"]):
-        lines.append(f"{h['t']:<22.4f}" + "".join(f"{r['history'][i]['dE/E']:>14.2e}" for r in results))
-    return "\n".join(lines)
 
 
 def profiles(gas, edges=None) -> dict:

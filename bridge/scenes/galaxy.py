@@ -1,0 +1,131 @@
+"""A dark-matter-dominated disk galaxy with radiative cooling and supernova-like heating: FAST's third test.
+
+It stands in for the merging-galaxy restart of Saitoh & Makino (2010): a
+live Hernquist halo and a stellar disk (collisionless, codes.collisionless),
+a gas disk (SPH with exact radiative cooling, Townsend 2009, and Poisson-timed
+thermal injections of 1e51 erg into single dense gas particles), all coupled
+by FAST (or Ind) through tree gravity. Physical units through
+``nbody_units(1e10 Msun, 1 kpc)``: one time unit is 4.71 Myr, one speed unit
+207 km/s.
+
+Each injection heats one gas particle (~1e5 Msun at the default resolution)
+to a few 1e7 K next to gas that cools to the 10 K floor, so hot and cold gas
+coexist and the hydro steps span >= 2^10; the dark matter dominates the
+potential, so gravity stays smooth. That is where FAST pays: the gravity of
+the hot gas is evaluated on its gravity step, not on each of its hydro steps.
+
+The run reports Tables 1 and 2 of the paper, the energy budget error
+(E - E0 - injected + radiated) / |E0| against time, the hot (> 1e7 K) and
+cold (< 1e4 K) gas fractions and the span of the hydro levels.
+"""
+
+from __future__ import annotations
+
+import time
+
+import astropy.units as u
+import numpy as np
+
+from codes.collisionless import Collisionless
+from codes.gravity import TreeGravity
+from codes.hydro import SPH
+from codes.hydro.cooling import Cooling
+from codes.hydro.feedback import SupernovaFeedback
+from codes.ic.galaxy import DEFAULT_CONVERTER, galaxy
+
+from ..fast import FAST
+
+__all__ = ["UNITS", "DEFAULTS", "build", "run", "phases", "components"]
+
+UNITS = DEFAULT_CONVERTER
+"""1e10 Msun, 1 kpc, G = 1."""
+
+DEFAULTS = {"n": 6000, "t_end": 2.0, "sn_rate": 4.0 / u.Myr, "sn_energy": 1e51 * u.erg,
+            "sn_threshold": 0.1 * u.cm**-3}
+"""n gas particles (n / 3 stars and 4 n / 3 dark-matter particles), t_end in code units (4.71 Myr each),
+the injection rate and energy, and the hydrogen number density above which gas may be heated."""
+
+X_HYDROGEN = 0.7
+
+
+def components(n: int) -> tuple[int, int, int]:
+    """(halo, stars, gas) particle numbers for ``n`` gas particles."""
+    return 4 * n // 3, n // 3, n
+
+
+def build(n: int = DEFAULTS["n"], integrator: str = "fast", cfl: float = 0.3, step_factor: float = 0.1,
+          theta: float = 0.5, eps: float = 0.1, dt_max: float = 0.25, sn_rate=DEFAULTS["sn_rate"],
+          seed: int = 0, max_ratio_level: int = 10):
+    """The scene's codes: gas (SPH + cooling + feedback), halo and stars (collisionless), tree, FAST."""
+    n_halo, n_disk, n_gas = components(n)
+    cooling = Cooling(UNITS)
+    g = galaxy(n_halo, n_disk, n_gas, seed=seed, converter=UNITS, mu=cooling.mu)
+    threshold = (DEFAULTS["sn_threshold"] * 1.6726e-24 * u.g / X_HYDROGEN).to(u.g / u.cm**3)
+    feedback = SupernovaFeedback(sn_rate, DEFAULTS["sn_energy"], threshold, seed=seed + 1, converter=UNITS)
+    gas = SPH(UNITS, cfl=cfl, cooling=cooling, feedback=feedback)
+    gas.particles.add_particles(g.gas)
+    halo, stars = Collisionless(UNITS), Collisionless(UNITS)
+    halo.particles.add_particles(g.halo)
+    stars.particles.add_particles(g.stars)
+    gravity = TreeGravity(UNITS, epsilon=eps, theta=theta)
+    system = FAST(gravity, [gas, halo, stars], dt_max=dt_max, step_factor=step_factor, integrator=integrator,
+                  max_ratio_level=max_ratio_level, max_level=40)
+    return system, gas, gravity
+
+
+def phases(gas) -> dict:
+    """Hot (T > 1e7 K) and cold (T < 1e4 K) gas mass fractions, the temperature range, the hydro level span."""
+    T = gas.parameters.cooling.temperature(gas.particles.raw("u"))
+    m = gas.masses
+    k = gas.levels
+    return {"hot": float(m[T > 1e7].sum() / m.sum()), "cold": float(m[T < 1e4].sum() / m.sum()),
+            "T_min": float(T.min()), "T_max": float(T.max()), "level_span": int(k.max() - k.min())}
+
+
+def run(n: int | None = None, t_end: float | None = None, outputs: int = 8, integrator: str = "fast",
+        keep_state: bool = False, progress=lambda *a: None, **kw) -> dict:
+    """Evolve the scene; Tables 1-2, the energy and phase history, the parameters.
+
+    The system is evolved one dt_max at a time (every particle is synchronised
+    there, in FAST as in Ind), so the widest hydro level span of the run is seen.
+    ``keep_state`` adds the final positions of every particle (``result["state"]``).
+    """
+    n = DEFAULTS["n"] if n is None else n
+    t_end = DEFAULTS["t_end"] if t_end is None else t_end
+    system, gas, gravity = build(n, integrator, **kw)
+    e0 = system.energy()
+    grid = system.dt_max
+    stops = np.arange(1, max(1, round(t_end / grid)) + 1) * grid
+    report = set(np.unique(np.round(np.linspace(0, len(stops), outputs + 1)[1:]).astype(int) - 1).tolist())
+    history, span, t0 = [], 0, time.perf_counter()
+    for i, t in enumerate(stops):
+        system.evolve(float(t))
+        ph = phases(gas)
+        span = max(span, ph["level_span"])
+        if i in report:
+            e = system.energy()
+            history.append({"t": float(t), "dE/E": (e["budget"] - e0["budget"]) / abs(e0["total"]),
+                            "wall": time.perf_counter() - t0, "injected": e["injected"], "radiated": e["radiated"],
+                            **ph})
+            progress("galaxy", integrator, history[-1])
+    c, hc, tc = system.counters, gas.counters, gravity.tree_counters
+    sizes = [len(s.masses) for s in system.systems]
+    out = {
+        "scene": "galaxy", "integrator": integrator, "n": n, "t_end": float(stops[-1]),
+        "what": f"gas {sizes[0]}, dark matter {sizes[1]}, stars {sizes[2]} particles; "
+                f"{len(gas.parameters.feedback.events)} injections",
+        "parameters": {"cfl": gas.parameters.cfl, "step_factor": system.step_factor,
+                       "theta": gravity.parameters.theta, "eps": gravity.parameters.epsilon,
+                       "dt_max": system.dt_max, "max_ratio_level": system.max_ratio_level,
+                       "time_unit_Myr": float(UNITS.time_si / u.Myr.to(u.s))},
+        "history": history,
+        "table1": {"total": c.seconds_total, "gravity": c.seconds_gravity, "tree build": tc.seconds_build,
+                   "tree refresh": tc.seconds_refresh, "hydro": c.seconds_hydro,
+                   "  of which cooling": hc.seconds_cooling, "other": c.seconds_other},
+        "table2": {"gravity steps": c.gravity_steps, "N_int,grav": c.gravity_particle_steps,
+                   "hydro steps": hc.steps, "N_int,hydro": hc.particle_steps, "tree builds": tc.builds,
+                   "widest level span": span},
+    }
+    if keep_state:
+        out["state"] = {"position": np.concatenate([s.positions for s in system.systems])}
+    return out
