@@ -6,35 +6,44 @@
 """
 
 from . import collisionless, gravity, hydro, ic
-from .errors import CodeError, ParameterError, ParticleError, StateError, TimeError, UnitError
+from .errors import (
+    CodeError,
+    ParameterError,
+    ParticleError,
+    SnapshotError,
+    StateError,
+    TimeError,
+    UnitError,
+)
 from .interface import Code, Field, GravityCode, GravityField, HydroCode, System
 from .particles import Channel, Particles, ParticlesSubset
 from .registry import available, get, register
 from .units import nbody, nbody_units
 
 __all__ = [
-    "collisionless",
-    "gravity",
-    "hydro",
-    "ic",
+    "Channel",
     "Code",
+    "CodeError",
     "Field",
     "GravityCode",
     "GravityField",
     "HydroCode",
-    "System",
-    "Particles",
-    "ParticlesSubset",
-    "Channel",
-    "available",
-    "get",
-    "register",
-    "nbody",
-    "nbody_units",
-    "CodeError",
     "ParameterError",
     "ParticleError",
+    "Particles",
+    "ParticlesSubset",
+    "SnapshotError",
     "StateError",
+    "System",
     "TimeError",
     "UnitError",
+    "available",
+    "collisionless",
+    "get",
+    "gravity",
+    "hydro",
+    "ic",
+    "nbody",
+    "nbody_units",
+    "register",
 ]

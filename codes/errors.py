@@ -3,7 +3,7 @@
 Each is also a builtin (ValueError/RuntimeError) so generic handlers still work.
 """
 
-__all__ = ["CodeError", "UnitError", "ParameterError", "ParticleError", "TimeError", "StateError"]
+__all__ = ["CodeError", "ParameterError", "ParticleError", "SnapshotError", "StateError", "TimeError", "UnitError"]
 
 
 class CodeError(Exception):
@@ -28,3 +28,7 @@ class TimeError(CodeError, ValueError):
 
 class StateError(CodeError, RuntimeError):
     """A call is not allowed in the code's current state (stopped, unsynchronised, ...)."""
+
+
+class SnapshotError(CodeError, ValueError):
+    """A snapshot cannot be written or read: bad input, another layout version, a truncated or incomplete file."""
