@@ -1,4 +1,4 @@
-"""Snapshots in the GADGET-4 / AREPO HDF5 layout, readable by pynbody, yt, swiftsimio-style h5py scripts.
+"""Snapshots in the GADGET-4 / AREPO HDF5 layout, readable by pynbody, yt and h5py scripts.
 
 Layout (GADGET-4 user guide, section "Snapshot file format", HDF5 variant;
 AREPO writes the same groups):
@@ -8,7 +8,8 @@ AREPO writes the same groups):
   high 32 bits of the count), ``MassTable`` (float64[6], all 0: every particle
   has its mass in ``Masses``), ``Time``, ``Redshift``, ``BoxSize``,
   ``NumFilesPerSnapshot``, the cosmology (``Omega0``, ``OmegaLambda``,
-  ``HubbleParam``) and the ``Flag_*`` switches, with GADGET-2's types; the unit
+  ``HubbleParam``) and the ``Flag_*`` switches, with the HDF5 types GADGET-2's
+  ``write_header_attributes_in_hdf5`` (io.c) gives them; the unit
   attributes are here too, where AREPO and older readers look;
 * ``/Parameters`` attributes: GADGET-4 keeps the run's parameters here, units
   (``UnitLength_in_cm``, ``UnitMass_in_g``, ``UnitVelocity_in_cm_per_s``) and
@@ -64,7 +65,7 @@ LAYOUT_VERSION = 1
 """Version of the layout under ``/FastBridge`` and the datasets it promises; bumped on any incompatible change."""
 
 PARTICLE_TYPES = {"gas": 0, "dm": 1, "dark_matter": 1, "disk": 2, "bulge": 3, "stars": 4, "bh": 5}
-"""Friendly names of the six GADGET particle types (GADGET-2 user guide, table 3)."""
+"""Friendly names of GADGET's six particle types (``PartType0`` .. ``PartType5``)."""
 
 # Our field -> GADGET-4 dataset name; a declared field not listed keeps its own name as its dataset.
 _DATASET = {"position": "Coordinates", "velocity": "Velocities", "mass": "Masses", "id": "ParticleIDs",
@@ -111,7 +112,10 @@ class Snapshot:
 
     def __getitem__(self, key) -> Particles:
         """``snap[0]`` or ``snap["gas"]``."""
-        return self.particles[_type_number(key, "snapshot")]
+        t = _type_number(key, "snapshot")
+        if t not in self.particles:
+            raise SnapshotError(f"snapshot has no particles of type {t} ({key!r}); present: {sorted(self.particles)}")
+        return self.particles[t]
 
 
 def _type_number(key, where: str) -> int:
@@ -169,12 +173,12 @@ def _staged_types(parts_by_type, converter, where: str):
     if not any(len(p) for p in staged.values()):
         raise SnapshotError(f"{where}: no particles to write; give at least one non-empty set")
     if converter is None:
-        convs = {id(p.converter): p.converter for p in staged.values() if p.converter is not None}
+        convs = {p.converter for p in staged.values() if p.converter is not None}
         if len(convs) != 1:
             raise SnapshotError(
                 f"{where}: {'the sets have different converters' if convs else 'no unit converter'}; the file "
                 "needs physical units: pass converter=nbody_units(...) (N-body-unit sets are then taken in its units)")
-        converter = next(iter(convs.values()))
+        converter = convs.pop()
     elif not isinstance(converter, NBodyUnits):
         raise SnapshotError(f"{where}: converter must come from codes.units.nbody_units(...), "
                             f"got {type(converter).__name__}")

@@ -69,10 +69,11 @@ def test_sets_with_their_own_converter_and_quantities(tmp_path):
     other = nbody_units(mass=1 * u.Msun, length=1 * u.pc)
     p = Particles(3, converter=other, mass=[1, 2, 3] * u.Msun, position=np.eye(3) * u.pc)
     snap = read_snapshot(write_snapshot(tmp_path / "s.hdf5", {1: p}, 10 * u.Myr, CONV, box_size=2 * u.kpc))
-    np.testing.assert_allclose(snap[1].mass.to_value(u.Msun), [1, 2, 3], rtol=1e-14)
-    np.testing.assert_allclose(snap[1].position.to_value(u.pc), np.eye(3), rtol=1e-14, atol=1e-14)
-    assert snap.time.to_value(u.Myr) == pytest.approx(10, rel=1e-14)
-    assert snap.box_size.to_value(u.kpc) == pytest.approx(2, rel=1e-14)
+    conv = tol("units.roundtrip_rel")
+    np.testing.assert_allclose(snap[1].mass.to_value(u.Msun), [1, 2, 3], rtol=conv)
+    np.testing.assert_allclose(snap[1].position.to_value(u.pc), np.eye(3), rtol=conv)
+    assert snap.time.to_value(u.Myr) == pytest.approx(10, rel=conv)
+    assert snap.box_size.to_value(u.kpc) == pytest.approx(2, rel=conv)
     # without a converter argument the sets' own converter is the snapshot's
     assert read_snapshot(write_snapshot(tmp_path / "t.hdf5", {1: p}, 0.0)).converter == other
 
@@ -93,6 +94,7 @@ UNITS = ("UnitLength_in_cm", "UnitMass_in_g", "UnitVelocity_in_cm_per_s")
 def test_h5py_layout(tmp_path, sets):
     path = write(tmp_path / "s.hdf5", sets, box_size=0.0, metadata={"scene": "evrard", "parameters": {"eps": 0.02}})
     n = {0: len(sets["gas"]), 1: len(sets["dm"]), 4: len(sets["stars"])}
+    rel = tol("io.attr_rel")
     with h5py.File(path, "r") as f:
         h = f["Header"].attrs
         for k, (kind, shape) in HEADER.items():
@@ -107,10 +109,10 @@ def test_h5py_layout(tmp_path, sets):
         # GADGET units: kpc, 1e10 Msun, km/s; time unit kpc / (km/s)
         want = ((1 * u.kpc).cgs.value, (1e10 * u.Msun).cgs.value, 1e5)
         for g in (h, p):
-            np.testing.assert_allclose([g[k] for k in UNITS], want, rtol=1e-15)
+            np.testing.assert_allclose([g[k] for k in UNITS], want, rtol=rel)
         t_unit = (1 * u.kpc / (u.km / u.s)).to_value(u.s)
-        assert h["Time"] == pytest.approx(T_CODE * CONV.time_si / t_unit, rel=1e-15)
-        assert p["Time_GYR"] == pytest.approx(T_CODE * CONV.time_si / (1 * u.Gyr).to_value(u.s), rel=1e-15)
+        assert h["Time"] == pytest.approx(T_CODE * CONV.time_si / t_unit, rel=rel)
+        assert p["Time_GYR"] == pytest.approx(T_CODE * CONV.time_si / (1 * u.Gyr).to_value(u.s), rel=rel)
         assert sorted(k for k in f if k.startswith("PartType")) == ["PartType0", "PartType1", "PartType4"]
         for t, count in n.items():
             g = f[f"PartType{t}"]
@@ -123,9 +125,9 @@ def test_h5py_layout(tmp_path, sets):
             assert gas[name].shape == (n[0],) and gas[name].dtype == np.float64
         assert gas["Coordinates"].attrs["length_scaling"] == 1
         assert gas["InternalEnergy"].attrs["velocity_scaling"] == 2
-        np.testing.assert_allclose(gas["Masses"].attrs["to_cgs"], want[1], rtol=1e-15)
+        np.testing.assert_allclose(gas["Masses"].attrs["to_cgs"], want[1], rtol=rel)
         np.testing.assert_allclose(gas["Coordinates"][...], sets["gas"].raw("position") * CONV.length_si / (1 * u.kpc).si.value,
-                                   rtol=1e-15)
+                                   rtol=rel)
         ours = f["FastBridge"].attrs
         assert ours["layout_version"] == LAYOUT_VERSION and ours["code"] == "fastbridge"
         assert ours["code_version"] == metadata.version("fastbridge")
@@ -288,9 +290,11 @@ def test_pynbody_reads_counts_kpc_masses_and_time(tmp_path, sets):
             np.testing.assert_allclose(fam["pos"].in_units("kpc"), pos, rtol=rel)
             np.testing.assert_allclose(fam["mass"].in_units("g"), mass, rtol=rel)
         # no a or h factor: the unit converts to kpc the same at any a and h
+        exact = tol("io.attr_rel")
         for arr, unit in ((f["pos"], "kpc"), (f["vel"], "km s^-1"), (f["mass"], "Msol")):
-            assert arr.units.ratio(unit, a=0.5, h=0.7) == pytest.approx(arr.units.ratio(unit, a=1, h=1), rel=1e-15)
-        assert f.properties["time"].in_units("Myr") == pytest.approx(T_CODE * CONV.time_si / 3.15576e13, rel=rel)
+            assert arr.units.ratio(unit, a=0.5, h=0.7) == pytest.approx(arr.units.ratio(unit, a=1, h=1), rel=exact)
+        assert f.properties["time"].in_units("Myr") == pytest.approx(T_CODE * CONV.time_si / (1 * u.Myr).to_value(u.s),
+                                                                        rel=rel)
         assert f.properties["h"] == 1 and f.properties["a"] == 1
 
 
