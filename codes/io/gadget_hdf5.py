@@ -90,9 +90,9 @@ class _FileUnits:
         return self.mass_si ** dim[0] * self.length_si ** dim[1] * self.time_si ** dim[2]
 
     @classmethod
-    def choose(cls, units: str, converter: NBodyUnits) -> _FileUnits:
+    def choose(cls, units: str, converter: NBodyUnits, where: str) -> _FileUnits:
         if units not in FILE_UNITS:
-            raise SnapshotError(f"write_snapshot: units={units!r}; choose one of {sorted(FILE_UNITS)}")
+            raise SnapshotError(f"{where}: units={units!r}; choose one of {sorted(FILE_UNITS)}")
         if FILE_UNITS[units] is None:
             return cls(converter.mass_si, converter.length_si, converter.time_si)
         m, length, v = (q.si.value for q in FILE_UNITS[units])
@@ -101,10 +101,15 @@ class _FileUnits:
 
 @dataclass
 class Snapshot:
-    """What :func:`read_snapshot` returns: the particle sets by GADGET type, time, converter, metadata."""
+    """What :func:`read_snapshot` returns: the particle sets by GADGET type, time, converter, metadata.
+
+    ``time`` is a Quantity in the converter's display unit; ``code_time`` the same
+    in N-body units, what a code's ``evolve`` takes (bit-identical for ``units="code"``).
+    """
 
     particles: dict[int, Particles]
     time: u.Quantity
+    code_time: float
     converter: NBodyUnits
     metadata: dict = field(default_factory=dict)
     box_size: u.Quantity | None = None
@@ -211,7 +216,7 @@ def _datasets_of(t: int, p, converter: NBodyUnits, file_units: _FileUnits, where
             out[_DATASET["id"]] = (arr.astype(np.uint64), _scaling_attrs(DIMENSIONLESS, file_units))
             continue
         if spec.dtype is np.int64:
-            out[_DATASET.get(name, name)] = (arr.copy(), _scaling_attrs(DIMENSIONLESS, file_units))
+            out[_DATASET.get(name, name)] = (arr, _scaling_attrs(DIMENSIONLESS, file_units))
             continue
         check_finite(owner, **{name: arr})
         src = p.converter if p.converter is not None else converter
@@ -246,7 +251,7 @@ def write_snapshot(path, parts_by_type, time, converter: NBodyUnits | None = Non
     """
     where = f"write_snapshot({Path(path).name})"
     staged, converter = _staged_types(parts_by_type, converter, where)
-    file_units = _FileUnits.choose(units, converter)
+    file_units = _FileUnits.choose(units, converter, where)
     final = Path(path)
     if not final.parent.is_dir():
         raise SnapshotError(f"{where}: directory {final.parent} does not exist; create it first")
@@ -396,5 +401,5 @@ def _read_open(f: h5py.File, where: str) -> Snapshot:
     box_size = from_code(to_code_units(box, LENGTH), LENGTH, converter) if box > 0 else None
     if not math.isfinite(time_code):
         raise SnapshotError(f"{where}: /Header Time is not finite; the file is corrupt: write it again")
-    return Snapshot(particles, from_code(time_code, TIME, converter), converter, metadata, box_size,
+    return Snapshot(particles, from_code(time_code, TIME, converter), time_code, converter, metadata, box_size,
                     str(_attr(ours, "code_version", where)))

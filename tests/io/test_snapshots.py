@@ -44,7 +44,8 @@ def test_code_units_round_trip_is_bit_identical(tmp_path, sets):
         for f in p.fields:  # mass, position, velocity, id, and u, h, rho for gas
             assert q.raw(f).dtype == p.raw(f).dtype
             assert np.array_equal(q.raw(f), p.raw(f)), f"{name}.{f} changed"
-    assert snap.time.to_value(u.s) == T_CODE * CONV.time_si
+    assert snap.code_time == T_CODE
+    assert snap.time.to_value(u.s) == pytest.approx(T_CODE * CONV.time_si, rel=tol("units.roundtrip_rel"))
     assert (snap.converter.mass_si, snap.converter.length_si, snap.converter.time_si) == \
         (CONV.mass_si, CONV.length_si, CONV.time_si)
     assert snap.converter.display == CONV.display
@@ -61,7 +62,7 @@ def test_gadget_units_round_trip_is_within_rounding(tmp_path, sets):
         for f in p.fields:
             if f != "id":
                 np.testing.assert_allclose(q.raw(f), p.raw(f), rtol=rel, atol=0, err_msg=f"{name}.{f}")
-    assert abs(snap.time.to_value(u.s) / (T_CODE * CONV.time_si) - 1) < rel
+    assert abs(snap.code_time / T_CODE - 1) < rel
 
 
 def test_sets_with_their_own_converter_and_quantities(tmp_path):
