@@ -90,6 +90,10 @@ class FAST:
         systems = list(systems)
         if not systems or not all(isinstance(s, System) for s in systems):
             raise ParameterError("systems must be a non-empty list of codes (HydroCode or Collisionless)")
+        convs = {None if c.converter is None else c.converter.scale_si((1, 1, 1)) for c in [gravity, *systems]}
+        if len(convs) != 1:
+            raise ParameterError("the gravity code and every system must share one converter (or all have none): "
+                                 "FAST exchanges positions, masses and kicks as float64 code units")
         t0 = {s.time for s in systems}
         if len(t0) != 1:
             raise TimeError(f"all systems must start at one model time, got {sorted(t0)}")
@@ -114,7 +118,7 @@ class FAST:
         self._slices = [slice(a, a + n) for a, n in zip(np.cumsum([0] + sizes[:-1]), sizes, strict=True)]
         self.n = int(sum(sizes))
         self._gas = np.concatenate([np.full(n, isinstance(s, HydroCode)) for s, n in zip(systems, sizes, strict=True)])
-        src = Particles(self.n, mass=np.concatenate([s.masses for s in systems]),
+        src = Particles(self.n, converter=gravity.converter, mass=np.concatenate([s.masses for s in systems]),
                         position=self._positions())
         gravity.particles.add_particles(src)
         self._acc = None  # gravity accelerations at model_time (all synchronised between calls)
