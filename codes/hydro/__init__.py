@@ -1,7 +1,10 @@
-"""Hydro codes: SPH (block time steps, limiter, prompt response), its kernels, EOS and NumPy twins."""
+"""Hydro codes: SPH (block time steps, limiter, prompt response), its kernels, EOS, source terms
+(cooling, feedback) and NumPy twins."""
 
+from .cooling import Cooling, CoolingTable
 from .density import density_numpy, force_numpy, limiter_numpy
 from .eos import IdealGas, Isothermal
+from .feedback import SupernovaFeedback
 from .kernels import DEFAULT_NEIGHBOURS, KERNELS, kernel, kernel_native
 from .sph import SPH, SPHCounters
 
@@ -17,4 +20,7 @@ __all__ = [
     "density_numpy",
     "force_numpy",
     "limiter_numpy",
+    "Cooling",
+    "CoolingTable",
+    "SupernovaFeedback",
 ]

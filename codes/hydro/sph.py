@@ -15,7 +15,11 @@ of the shared integer timeline:
   per-particle ceilings from outside, growth by one level on aligned ticks;
 * the Saitoh & Makino (2009) limiter (a neighbour's step at most 4x the
   active particle's: longer ones are woken at the next allowed tick) and the
-  prompt response to injected energy (Durier & Dalla Vecchia 2012).
+  prompt response to injected energy (Durier & Dalla Vecchia 2012);
+* optional source terms: radiative cooling integrated exactly over each
+  particle's step (Townsend 2009; ``cooling``, codes/hydro/cooling.py) and
+  Poisson-timed supernova-like energy injection (``feedback``,
+  codes/hydro/feedback.py).
 
 The heavy loops are C++ (codes/_native/src/sph.cpp) on the shared octree; the
 per-step bookkeeping is vectorised NumPy on the active particles plus one
@@ -36,7 +40,9 @@ from ..particles import Particles, check_finite
 from ..registry import register
 from ..units import SPEED, TIME
 from . import timestep as ts
+from .cooling import Cooling
 from .eos import EOS_NAMES, IdealGas, Isothermal
+from .feedback import SupernovaFeedback
 from .kernels import DEFAULT_NEIGHBOURS, KERNELS, kernel_code
 
 __all__ = ["SPH", "SPHCounters"]
@@ -65,6 +71,7 @@ class SPHCounters:
     seconds_tree: float = 0.0  # builds + node box and h_max refreshes
     seconds_predict: float = 0.0  # the O(N) predictor
     seconds_limiter: float = 0.0
+    seconds_cooling: float = 0.0
     seconds_total: float = 0.0  # everything inside evolve / inject_energy
 
     def as_dict(self) -> dict:
@@ -85,6 +92,13 @@ def _check_box(v):
 
 def _check_kernel_neighbours(v):
     return None if v is None or (np.isfinite(v) and v > 1) else "must be None (the kernel's default) or > 1"
+
+
+def _instance_or_none(cls, hint):
+    def check(v):
+        return None if isinstance(v, cls) else f"must be None or a {cls.__name__} ({hint}), got {type(v).__name__}"
+
+    return check
 
 
 def _int_range(lo, hi):
@@ -127,6 +141,10 @@ class SPH(HydroCode):
         Parameter("box", None, "periodic box lengths (3,) in code units, box [0, L); None: open boundaries",
                   check=_check_box),
         Parameter("threads", 0, "OpenMP threads (0: OpenMP's default)", check=non_negative_int),
+        Parameter("cooling", None, "radiative cooling, exact over each step (None: adiabatic)",
+                  check=_instance_or_none(Cooling, "codes.hydro.Cooling(converter)")),
+        Parameter("feedback", None, "Poisson-timed energy injection applied after each tick (None: none)",
+                  check=_instance_or_none(SupernovaFeedback, "codes.hydro.SupernovaFeedback(rate, energy, ...)")),
     ]
 
     def __init__(self, converter=None, **parameters):
@@ -140,6 +158,7 @@ class SPH(HydroCode):
         self._a_ext = None  # a coupler's acceleration for velocity prediction only (set_velocity_prediction)
         self._t_ext = None
         self.injected_energy = 0.0  # ledger: sum of m du handed to inject_energy (code units)
+        self.radiated_energy = 0.0  # ledger: sum of m (u before - u after cooling) (code units)
 
     # ------------------------------------------------------------------ particles
     def _add_particles(self, other):
@@ -345,12 +364,17 @@ class SPH(HydroCode):
         if bad.size:
             i = int(idx[bad[0]])
             raise ParticleError(f"{self.name}.inject_energy: particle {i} would get u = {u_now[i] + du[bad[0]]} < 0")
-        dE = float(np.dot(self.particles.raw("mass")[idx], du))
         if self._dirty:
             u_now[idx] += du
-            self.injected_energy += dE
+            self.injected_energy += float(np.dot(self.particles.raw("mass")[idx], du))
             return
         t_start = _time.perf_counter()
+        self._inject(idx, du)
+        self.counters.seconds_total += _time.perf_counter() - t_start
+
+    def _inject(self, idx, du):
+        """inject_energy on checked input, at model tick self._T, with the state built."""
+        dE = float(np.dot(self._mass[idx], du))
         if self.parameters.prompt_response:
             # Durier & Dalla Vecchia (2012): the heated particles and every particle in
             # their kernels end their steps now (closing kicks with the forces before the
@@ -367,12 +391,27 @@ class SPH(HydroCode):
             self._u0[idx] += du
         self.injected_energy += dE
         self._publish()
-        self.counters.seconds_total += _time.perf_counter() - t_start
+
+    def _apply_feedback(self):
+        """Apply every feedback event due at the current tick (after the tick's steps ended)."""
+        fb = self.parameters.feedback
+        t_now = self._origin + self._T * self._tick
+        if fb is None or fb.next_time() > t_now:
+            return
+        self._publish()  # densities and positions of everybody at t_now
+        pr = self.particles
+        while fb.next_time() <= t_now:
+            c = fb.choose(pr.raw("rho"))
+            idx, du = fb.share(c, pr.raw("position"), self._mass, pr.raw("h"), self.parameters.box,
+                               self.parameters.kernel)
+            self._inject(idx, du)  # publishes the new state
+            fb.record(t_now, c, int(pr.raw("id")[c]))
 
     # ------------------------------------------------------------------ evolve
     def evolve(self, t_end: float) -> None:
         self._check_running()
         t_start = _time.perf_counter()
+        self._check_sources()
         self._ensure_state()
         if t_end == self._t:
             return
@@ -390,6 +429,7 @@ class SPH(HydroCode):
                 break
             self._T = T_next
             self._advance(T_next, np.flatnonzero(self._t1 == T_next))
+            self._apply_feedback()
         self._T = T_stop
         if not on_grid:
             # t_end is off this grid: every particle ends a (short) step at t_end and the
@@ -400,6 +440,7 @@ class SPH(HydroCode):
             self._t0[:] = 0
             self._t0f[:] = self._origin
             self._t1 = ts.level_ticks(self._level, self.parameters.max_level).astype(np.int64)
+        self._apply_feedback()  # events due by t_end (none left if a tick fell on t_end)
         self._t = float(t_end)
         self._publish()
         self.counters.seconds_total += _time.perf_counter() - t_start
@@ -413,6 +454,19 @@ class SPH(HydroCode):
         if p.sound_speed is None:
             raise ParameterError(f"{self.name}: eos = 'isothermal' needs parameters.sound_speed")
         return Isothermal(p.sound_speed)
+
+    def _check_sources(self):
+        """Cooling and feedback must speak this code's units and EOS."""
+        p = self.parameters
+        for name, src in (("cooling", p.cooling), ("feedback", p.feedback)):
+            conv = getattr(src, "converter", None)
+            if conv is not None and self.converter is not None and conv != self.converter:
+                raise ParameterError(f"{self.name}.parameters.{name} was built with converter {conv!r}, this code "
+                                     f"has {self.converter!r}; build it with the code's converter")
+        if p.cooling is not None and (p.eos != "ideal" or p.cooling.gamma != p.gamma):
+            raise ParameterError(f"{self.name}.parameters.cooling needs eos = 'ideal' with the cooling's gamma "
+                                 f"({p.cooling.gamma}); the code has eos = {p.eos!r}, gamma = {p.gamma}: build "
+                                 "Cooling(..., gamma=code.parameters.gamma)")
 
     @property
     def _n_ngb(self) -> float:
@@ -652,12 +706,23 @@ class SPH(HydroCode):
                 f"{self.name}: particle {int(act[j])} went bad at t = {t_now}: u = {u_new[j]}, a = {acc[j]}, "
                 f"step {dt[j]}; lower parameters.cfl (now {p.cfl}) or check the initial conditions"
             )
+        if p.cooling is not None:
+            # Radiative cooling over this particle's step at its new density, operator split
+            # after the closing kick as in GADGET; exact for any step (Townsend 2009 eqs. 24-26),
+            # so there is no cooling time-step criterion. dt = 0 (start, prompt response) is a no-op.
+            t0 = _time.perf_counter()
+            u_cool = p.cooling(u_new, rho, dt)
+            radiated = float(np.dot(self._mass[act], u_new - u_cool))
+            c.seconds_cooling += _time.perf_counter() - t0
+        else:
+            u_cool, radiated = u_new, 0.0
 
         # new levels: CFL, ceiling, limiter cap; shrink freely, grow one level on aligned ticks
         with np.errstate(divide="ignore", invalid="ignore"):
             dt_want = np.minimum(p.cfl * H / vsig, self._ceiling[act])
-            cooling = dudt < 0
-            dt_want[cooling] = np.minimum(dt_want[cooling], p.energy_factor * u_new[cooling] / -dudt[cooling])
+            # with u after cooling: the predicted u0 + dudt (t - t0) stays >= (1 - energy_factor) u0
+            falling = dudt < 0
+            dt_want[falling] = np.minimum(dt_want[falling], p.energy_factor * u_cool[falling] / -dudt[falling])
         k_want = ts.level_for(dt_want, p.timestep)
         if p.limiter:
             k_want = np.maximum(k_want, self._cap[act])
@@ -687,7 +752,8 @@ class SPH(HydroCode):
         # commit
         self._x0[act] = x_new
         self._v0[act] = v_new
-        self._u0[act] = u_new
+        self._u0[act] = u_cool
+        self.radiated_energy += radiated
         self._a[act] = acc
         self._dudt[act] = dudt
         self._H0[act] = H
