@@ -138,6 +138,9 @@ class SPH(HydroCode):
                   check=_int_range(1, 10)),
         Parameter("prompt_response", True, "end a heated particle's step at once (Durier & Dalla Vecchia 2012)",
                   check=lambda v: None if isinstance(v, bool) else "must be True or False"),
+        Parameter("prompt_response_rings", 1, "kernel rings synchronised around heated particles by the prompt "
+                  "response (1: their kernels; 2: also those kernels' kernels, for point injections into gas on long "
+                  "steps)", check=_int_range(1, 3)),
         Parameter("box", None, "periodic box lengths (3,) in code units, box [0, L); None: open boundaries",
                   check=_check_box),
         Parameter("threads", 0, "OpenMP threads (0: OpenMP's default)", check=non_negative_int),
@@ -380,8 +383,15 @@ class SPH(HydroCode):
             # their kernels end their steps now (closing kicks with the forces before the
             # heating), so the new pressure acts from now on and not over the rest of a
             # long step; then the heating, new forces and new (short) steps, and the
-            # limiter spreads the short steps outward.
-            group = np.union1d(idx, self._kernel_neighbours(idx))
+            # limiter spreads the short steps outward. With prompt_response_rings = 2 the
+            # kernels of those kernels end their steps too: a point injection heats its
+            # kernel within a few short steps, before the limiter's wake-up of the next
+            # ring (at the next tick of a level 4x longer) comes due, and that ring's
+            # closing half-kick would apply the new force over half of its long old step
+            # (tests/hydro/test_feedback.py: 94% energy error at 1e6 x u with 1 ring, 0.4% with 2).
+            group = idx
+            for _ in range(self.parameters.prompt_response_rings):
+                group = np.union1d(group, self._kernel_neighbours(group))
             late = group[self._t0[group] != self._T]
             if late.size:
                 self._advance(self._T, late)
@@ -392,15 +402,21 @@ class SPH(HydroCode):
         self.injected_energy += dE
         self._publish()
 
-    def _apply_feedback(self):
-        """Apply every feedback event due at the current tick (after the tick's steps ended)."""
+    def _event_tick(self) -> int:
+        """The first tick at or after the next feedback event (beyond any run when there is none)."""
         fb = self.parameters.feedback
-        t_now = self._origin + self._T * self._tick
-        if fb is None or fb.next_time() > t_now:
+        T = np.inf if fb is None else np.ceil((fb.next_time() - self._origin) / self._tick)
+        return int(T) if T < 2**62 else 2**62 + 1
+
+    def _apply_feedback(self):
+        """Apply every feedback event due by the current tick (after the tick's steps ended)."""
+        fb = self.parameters.feedback
+        if fb is None or self._event_tick() > self._T:
             return
+        t_now = self._origin + self._T * self._tick
         self._publish()  # densities and positions of everybody at t_now
         pr = self.particles
-        while fb.next_time() <= t_now:
+        while self._event_tick() <= self._T:
             c = fb.choose(pr.raw("rho"))
             idx, du = fb.share(c, pr.raw("position"), self._mass, pr.raw("h"), self.parameters.box,
                                self.parameters.kernel)
@@ -424,11 +440,14 @@ class SPH(HydroCode):
             raise TimeError(f"{self.name}: t_end = {t_end} is too far on this timeline (timestep / 2**max_level ticks)")
         T_stop = int(T_round) if on_grid else int(np.floor(T_f))
         while True:
-            T_next = int(self._t1.min())
+            # the next step end, or the first tick of a feedback event (which need not end any step)
+            T_next = min(int(self._t1.min()), self._event_tick())
             if T_next > T_stop:
                 break
             self._T = T_next
-            self._advance(T_next, np.flatnonzero(self._t1 == T_next))
+            act = np.flatnonzero(self._t1 == T_next)
+            if act.size:
+                self._advance(T_next, act)
             self._apply_feedback()
         self._T = T_stop
         if not on_grid:
@@ -440,7 +459,7 @@ class SPH(HydroCode):
             self._t0[:] = 0
             self._t0f[:] = self._origin
             self._t1 = ts.level_ticks(self._level, self.parameters.max_level).astype(np.int64)
-        self._apply_feedback()  # events due by t_end (none left if a tick fell on t_end)
+        self._apply_feedback()  # events due by an off-grid t_end
         self._t = float(t_end)
         self._publish()
         self.counters.seconds_total += _time.perf_counter() - t_start

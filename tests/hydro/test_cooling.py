@@ -239,3 +239,49 @@ def test_energy_plus_radiated_is_conserved_with_dynamics_and_converges():
     err_03 = disordered_cooling_box(0.3)
     assert abs(err_03) < tol("cooling.energy_box")
     assert abs(disordered_cooling_box(0.15)) < tol("cooling.energy_cfl_ratio") * abs(err_03)
+
+
+# ---------------------------------------------------------------- extreme cases
+def test_gas_below_1K_next_to_1e8K_gas_runs_stably():
+    # a periodic slab: x < 1 at 1e8 K, 1 <= x < 4 at 0.5 K (below the floor: it does not cool),
+    # same density, pressure contrast 2e8; the hot slab drives a strong shock into the cold gas
+    cool = Cooling(CONV)
+    p = lattice((32, 8, 8), 1 / 8, u=1.0)
+    hot = p.raw("position")[:, 0] < 1.0
+    p.u = np.where(hot, cool.specific_energy(1e8), cool.specific_energy(0.5))
+    code = SPH(timestep=1.0, box=(4.0, 1.0, 1.0), cooling=cool)
+    code.particles.add_particles(p)
+    code.evolve_model(0.0)
+    assert code.levels.max() - code.levels.min() >= 12  # steps of the two phases 2^13 apart
+    e0 = code.kinetic() + code.thermal()
+    code.evolve_model(2e-3)  # 33 hot steps: the shock is ~2h into the cold gas
+    u1 = code.particles.raw("u")
+    assert np.isfinite(u1).all() and np.isfinite(code.particles.raw("velocity")).all() and u1.min() > 0
+    assert cool.temperature(u1).min() < 1.0  # the far cold gas is still below 1 K
+    assert cool.temperature(u1[~hot]).max() > 1e6  # shocked
+    assert code.radiated_energy > 0.01 * e0
+    err = (code.kinetic() + code.thermal() + code.radiated_energy - e0) / e0
+    assert abs(err) < tol("cooling.two_phase_energy")
+
+
+def test_step_ratio_of_2_to_the_20_in_one_run():
+    # one particle at u = 1 in gas at u = 1e-14 (sound speeds 1e7 apart), in a periodic tube
+    # 8 long: its kernel runs at level 22, the limiter grades the rings around it, and gas
+    # beyond them stays on level 0 (dt_max = 1e5)
+    p = lattice((64, 8, 8), 1 / 8, u=1e-14)
+    c = int(np.argmin(np.linalg.norm(p.raw("position") - [4.0, 0.5, 0.5], axis=1)))
+    u0 = p.raw("u").copy()
+    u0[c] = 1.0
+    p.u = u0
+    code = SPH(timestep=1e5, box=(8.0, 1.0, 1.0), max_level=30)
+    code.particles.add_particles(p)
+    code.evolve_model(0.0)
+    e0 = code.kinetic() + code.thermal()
+    dt_short = 1e5 / 2**22
+    assert code.steps.min() == dt_short and code.steps.max() == 1e5
+    code.evolve_model(40 * dt_short)  # 40 shortest steps, on the tick grid (no forced sync)
+    lv = code.levels
+    assert lv.max() - lv.min() >= 20
+    assert code.counters.steps >= 25 and np.isfinite(code.particles.raw("u")).all()
+    assert code.kinetic() > 0.1 * e0  # the blast moved gas
+    assert abs(code.kinetic() + code.thermal() - e0) / e0 < tol("cooling.step_ratio_energy")
