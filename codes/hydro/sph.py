@@ -146,7 +146,8 @@ class SPH(HydroCode):
         Parameter("threads", 0, "OpenMP threads (0: OpenMP's default)", check=non_negative_int),
         Parameter("cooling", None, "radiative cooling, exact over each step (None: adiabatic)",
                   check=_instance_or_none(Cooling, "codes.hydro.Cooling(converter)")),
-        Parameter("feedback", None, "Poisson-timed energy injection applied after each tick (None: none)",
+        Parameter("feedback", None, "Poisson-timed energy injection, applied at the first tick at or after each "
+                  "event (None: none)",
                   check=_instance_or_none(SupernovaFeedback, "codes.hydro.SupernovaFeedback(rate, energy, ...)")),
     ]
 
@@ -403,10 +404,10 @@ class SPH(HydroCode):
         self._publish()
 
     def _event_tick(self) -> int:
-        """The first tick at or after the next feedback event (beyond any run when there is none)."""
+        """The first tick at or after the next feedback event, not before now (beyond any run when there is none)."""
         fb = self.parameters.feedback
         T = np.inf if fb is None else np.ceil((fb.next_time() - self._origin) / self._tick)
-        return int(T) if T < 2**62 else 2**62 + 1
+        return max(int(T), self._T) if T < 2**62 else 2**62 + 1
 
     def _apply_feedback(self):
         """Apply every feedback event due by the current tick (after the tick's steps ended)."""

@@ -157,3 +157,22 @@ def test_units_and_bad_input():
     code = SPH(CONV, timestep=0.1, cooling=Cooling(nbody_units(mass=1 * u.Msun, length=1 * u.pc)))
     with pytest.raises(ParameterError, match="converter"):
         code.evolve_model(0.1)
+
+
+def test_events_before_model_time_are_applied_at_once():
+    # an event process that starts before the code's time (a restart, a late start)
+    p = lattice((8, 8, 8), 1 / 8, u=1e-2)
+    code = SPH(timestep=0.1, box=(1.0, 1.0, 1.0))
+    code.particles.add_particles(p)
+    code.evolve_model(0.2)
+    fb = SupernovaFeedback(rate=20.0, energy_per_event=1e-3, seed=4)  # events from t = 0 on
+    code.parameters.feedback = fb
+    e0 = code.kinetic() + code.thermal()
+    code.evolve_model(0.3)
+    ev = fb.events
+    early = ev["time"] <= 0.2
+    assert early.any() and np.all(ev["t_applied"][early] == pytest.approx(0.2, abs=1e-12))
+    assert np.all(np.diff(ev["t_applied"]) >= 0) and code.time == 0.3
+    assert code.injected_energy == pytest.approx(1e-3 * len(ev), rel=1e-13)
+    assert abs(code.kinetic() + code.thermal() - e0 - code.injected_energy) < tol("cooling.feedback_energy") * (
+        code.injected_energy)
