@@ -19,7 +19,7 @@ On segment k (eq. 26, and its alpha = 1 limit with the logarithm)
     Y(T) = Y_k - c_k phi_k(ln(T / T_k)),  c_k = (Lambda_N / Lambda_k)(T_k / T_N),
     phi_k(x) = expm1((1 - alpha_k) x) / (1 - alpha_k)   (= x for alpha_k = 1),
 
-and the inverse (Townsend eq. A7 written the same way) is
+and its inverse (eq. 26 solved for T, written the same way) is
 T = T_k exp(x), x = log1p((1 - alpha_k) z) / (1 - alpha_k) (= z for alpha_k = 1),
 z = (Y_k - Y) / c_k. Written with expm1/log1p the two branches join smoothly as
 alpha_k -> 1. Inside the start segment the same equations are counted from
