@@ -16,8 +16,6 @@ author = "the fastbridge developers"
 release = importlib.metadata.version("fastbridge")
 
 extensions = ["myst_parser", "fastbridge_docs"]
-source_suffix = {".md": "markdown"}
-root_doc = "index"
 exclude_patterns = ["_build"]
 
 html_theme = "alabaster"

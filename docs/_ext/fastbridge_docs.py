@@ -49,7 +49,7 @@ def _table(rows: list[list[nodes.Node | str]]) -> nodes.table:
     return nodes.table("", tgroup)
 
 
-def parameter_row(p: Parameter) -> list[nodes.Node | str]:
+def _parameter_row(p: Parameter) -> list[nodes.Node | str]:
     """The table row of one declared parameter (the default as Python writes it)."""
     unit = f"{nbody_unit(p.dim).to_string()} ({dim_name(p.dim)})" if p.dim is not None else "—"
     doc = p.doc if p.choices is None else f"{p.doc}; one of {', '.join(map(str, p.choices))}"
@@ -71,14 +71,14 @@ class CodeParameters(SphinxDirective):
             group = _section(self.state.document, "codes-" + nodes.make_id(title), title)
             for name, cls in sorted(found.items()):
                 self.env.note_dependency(inspect.getsourcefile(cls))
-                section = _section(self.state.document, f"code-{name}", f"{cls.__name__} ({name!r})")
+                section = _section(self.state.document, f"code-{name}", f"{cls.__name__} ({name})")
                 summary = (inspect.getdoc(cls) or "").split("\n")[0]
                 para = nodes.paragraph()
                 para += nodes.literal(text=f"{cls.__module__}.{cls.__qualname__}")
                 para += nodes.Text(f": {summary}" if summary else "")
                 section += para
                 if cls.declared_parameters:
-                    section += _table([parameter_row(p) for p in cls.declared_parameters])
+                    section += _table([_parameter_row(p) for p in cls.declared_parameters])
                 else:
                     section += nodes.paragraph(text="No parameters.")
                 group += section
