@@ -1,19 +1,19 @@
 """Command line: ``python -m bridge`` runs the default scene and prints its tables.
 
     python -m bridge                      # default: a short explosion run (N = 8000), FAST and Ind side by side
-    python -m bridge run evrard|explosion [--integrator fast|ind|both] [--n N] [--t-end T] [--outputs K]
+    python -m bridge run evrard|explosion|galaxy [--integrator fast|ind|both] [--n N] [--t-end T] [--outputs K]
                                           [--json FILE]
     python -m bridge run cluster_in_galaxy [--t-end MYR] [--n N] [--n-galaxy N] [--galaxy-code rebound|direct]
     python -m bridge run sod               # SPH alone against the exact Riemann solution, three resolutions
     python -m bridge run sedov [--n N]     # SPH alone against the Sedov-Taylor similarity solution
     python -m bridge run plummer [--n N] [--t-end T]   # the tree code's block steps alone
-    python -m bridge report evrard|explosion [--n N] [--t-end T] [--out DIR]   # error against run time
+    python -m bridge report evrard|explosion|galaxy [--n N] [--t-end T] [--out DIR]   # error against run time
     python -m bridge bench direct         # direct-summation benchmark table
     python -m bridge bench tree           # tree gravity vs pytreegrav and rebound (--sizes 1e4,1e5 --thetas 0.7)
     python -m bridge bench sph            # SPH density + force step table (--sizes 1e4,1e5)
 
 Times of the Evrard scenes are in N-body units (G = M = R = 1), of the
-cluster scene in Myr.
+galaxy scene in its code units (4.71 Myr; n = gas particles), of the cluster scene in Myr.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ import sys
 
 import astropy.units as u
 
-FAST_SCENES = ("evrard", "explosion")
+FAST_SCENES = ("evrard", "explosion", "galaxy")
 DEFAULT = {"scene": "explosion", "n": 8000, "t_end": 0.5, "outputs": 4, "integrator": "both"}
 
 
@@ -48,12 +48,13 @@ def _progress(scene: str, integrator: str, row: dict) -> None:
 
 
 def _run_fast(scene_name, n, t_end, outputs, integrator, json_file) -> None:
-    from .scenes import evrard as scene
+    from .scenes import FAST_RUNNERS
+    from .scenes.tables import tables
 
     which = ("fast", "ind") if integrator == "both" else (integrator,)
-    results = [scene.run(scene_name, n=n, t_end=t_end, outputs=outputs, integrator=i, progress=_progress)
+    results = [FAST_RUNNERS[scene_name](n=n, t_end=t_end, outputs=outputs, integrator=i, progress=_progress)
                for i in which]
-    print(scene.tables(results))
+    print(tables(results))
     if json_file:
         with open(json_file, "w") as f:
             json.dump(results, f, indent=1)

@@ -25,13 +25,13 @@ import platform
 
 import numpy as np
 
-from .scenes import evrard
+from .scenes import FAST_RUNNERS
 
 __all__ = ["sweep", "write", "SWEEPS", "REFERENCE", "RUNNERS", "position_error"]
 
 SWEEPS = {"step_factor": (0.2, 0.1, 0.05), "cfl": (0.4, 0.3, 0.15), "theta": (0.8, 0.5, 0.3)}
 REFERENCE = {"step_factor": 0.025, "cfl": 0.075, "theta": 0.3}
-RUNNERS = {"evrard": functools.partial(evrard.run, "evrard"), "explosion": functools.partial(evrard.run, "explosion")}
+RUNNERS = FAST_RUNNERS
 
 
 def position_error(x, x_ref) -> float:

@@ -3,16 +3,21 @@
 It stands in for the merging-galaxy restart of Saitoh & Makino (2010): a
 live Hernquist halo and a stellar disk (collisionless, codes.collisionless),
 a gas disk (SPH with exact radiative cooling, Townsend 2009, and Poisson-timed
-thermal injections of 1e51 erg into single dense gas particles), all coupled
+thermal injections into single dense gas particles), all coupled
 by FAST (or Ind) through tree gravity. Physical units through
 ``nbody_units(1e10 Msun, 1 kpc)``: one time unit is 4.71 Myr, one speed unit
 207 km/s.
 
-Each injection heats one gas particle (~1e5 Msun at the default resolution)
-to a few 1e7 K next to gas that cools to the 10 K floor, so hot and cold gas
-coexist and the hydro steps span >= 2^10; the dark matter dominates the
-potential, so gravity stays smooth. That is where FAST pays: the gravity of
-the hot gas is evaluated on its gravity step, not on each of its hydro steps.
+Each injection heats one gas particle by DELTA_T = 10^7.5 K, the stochastic
+thermal feedback of Dalla Vecchia & Schaye (2012): 1e51 erg heats only 1e5
+Msun by 2e4 K, so at a particle mass of 2.5e5 Msun (n = 6000) an event
+carries the energy of ~3300 supernovae (3.3e54 erg), and the rate (5 per
+Myr) corresponds to a star formation rate of ~1.6 Msun/yr (one supernova per
+100 Msun formed): a starburst, as in the paper's merger. Hot gas (> 1e7 K)
+then sits next to gas that cools towards the 10 K floor; the dark matter
+dominates the potential, so gravity stays smooth. That is where FAST pays:
+the gravity of the hot gas is evaluated on its gravity step, not on each of
+its hydro steps.
 
 The run reports Tables 1 and 2 of the paper, the energy budget error
 (E - E0 - injected + radiated) / |E0| against time, the hot (> 1e7 K) and
@@ -40,10 +45,12 @@ __all__ = ["UNITS", "DEFAULTS", "build", "run", "phases", "components"]
 UNITS = DEFAULT_CONVERTER
 """1e10 Msun, 1 kpc, G = 1."""
 
-DEFAULTS = {"n": 6000, "t_end": 2.0, "sn_rate": 4.0 / u.Myr, "sn_energy": 1e51 * u.erg,
-            "sn_threshold": 0.1 * u.cm**-3}
+DEFAULTS = {"n": 6000, "t_end": 10.0, "sn_rate": 5.0 / u.Myr, "sn_threshold": 0.1 * u.cm**-3}
 """n gas particles (n / 3 stars and 4 n / 3 dark-matter particles), t_end in code units (4.71 Myr each),
-the injection rate and energy, and the hydrogen number density above which gas may be heated."""
+the injection event rate, and the hydrogen number density above which gas may be heated."""
+
+DELTA_T = 10**7.5
+"""Temperature jump of a heated particle [K]."""
 
 X_HYDROGEN = 0.7
 
@@ -61,7 +68,10 @@ def build(n: int = DEFAULTS["n"], integrator: str = "fast", cfl: float = 0.3, st
     cooling = Cooling(UNITS)
     g = galaxy(n_halo, n_disk, n_gas, seed=seed, converter=UNITS, mu=cooling.mu)
     threshold = (DEFAULTS["sn_threshold"] * 1.6726e-24 * u.g / X_HYDROGEN).to(u.g / u.cm**3)
-    feedback = SupernovaFeedback(sn_rate, DEFAULTS["sn_energy"], threshold, seed=seed + 1, converter=UNITS)
+    # Each event heats one particle by DELTA_T (Dalla Vecchia & Schaye 2012, sec. 2): the hot
+    # phase does not depend on the particle mass; the energy is that of E / 1e51 erg supernovae
+    e_event = float(g.gas.raw("mass")[0] * cooling.specific_energy(DELTA_T))
+    feedback = SupernovaFeedback(sn_rate, e_event, threshold, seed=seed + 1, converter=UNITS)
     gas = SPH(UNITS, cfl=cfl, cooling=cooling, feedback=feedback)
     gas.particles.add_particles(g.gas)
     halo, stars = Collisionless(UNITS), Collisionless(UNITS)
@@ -117,7 +127,11 @@ def run(n: int | None = None, t_end: float | None = None, outputs: int = 8, inte
         "parameters": {"cfl": gas.parameters.cfl, "step_factor": system.step_factor,
                        "theta": gravity.parameters.theta, "eps": gravity.parameters.epsilon,
                        "dt_max": system.dt_max, "max_ratio_level": system.max_ratio_level,
-                       "time_unit_Myr": float(UNITS.time_si / u.Myr.to(u.s))},
+                       "time_unit_Myr": float(UNITS.time_si / u.Myr.to(u.s)),
+                       "event_rate_per_Myr": float(gas.parameters.feedback.rate * u.Myr.to(u.s) / UNITS.time_si),
+                       "event_energy_erg": float(gas.parameters.feedback.energy_per_event
+                                                 * UNITS.scale_si((1, 2, -2)) * 1e7),
+                       "delta_T_K": DELTA_T},
         "history": history,
         "table1": {"total": c.seconds_total, "gravity": c.seconds_gravity, "tree build": tc.seconds_build,
                    "tree refresh": tc.seconds_refresh, "hydro": c.seconds_hydro,

@@ -2,8 +2,8 @@
 
 ``SupernovaFeedback`` decides *when* and *where*; the SPH code (parameter
 ``feedback``) applies each event through its ``inject_energy`` path (prompt
-response + limiter, Durier & Dalla Vecchia 2012) after the tick at which the
-event falls due.
+response + limiter, Durier & Dalla Vecchia 2012) after the first tick at or
+after the event time where some particle's step ends.
 
 * **Times**: waiting times are exponential with mean 1 / rate, drawn from a
   seeded ``numpy.random.Generator``, so event times depend on the seed only,

@@ -441,8 +441,12 @@ class SPH(HydroCode):
             raise TimeError(f"{self.name}: t_end = {t_end} is too far on this timeline (timestep / 2**max_level ticks)")
         T_stop = int(T_round) if on_grid else int(np.floor(T_f))
         while True:
-            # the next step end, or the first tick of a feedback event (which need not end any step)
-            T_next = min(int(self._t1.min()), self._event_tick())
+            # the next step end; feedback events due by then are applied after it. Not at the
+            # event's own tick: a step must start on a multiple of its length, so heated
+            # particles starting steps at an arbitrary tick would get steps of a tick or so,
+            # and the limiter would spread them (seen in the galaxy scene: every gas particle
+            # at level 6 after one event, level 40 for the heated ones)
+            T_next = int(self._t1.min())
             if T_next > T_stop:
                 break
             self._T = T_next

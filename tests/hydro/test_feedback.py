@@ -82,8 +82,9 @@ def test_two_integrators_see_the_same_events_and_the_energy_is_booked():
     code_b, ev_b, err_b = run_with_feedback(0.15, 0.5)
     assert len(ev_a) >= 3 and np.array_equal(ev_a["time"], ev_b["time"])
     for code, ev in ((code_a, ev_a), (code_b, ev_b)):
-        tick = code.parameters.timestep / 2.0**code.parameters.max_level
-        assert np.all((ev["t_applied"] >= ev["time"]) & (ev["t_applied"] - ev["time"] <= tick))
+        # applied after the first step end at or after the event: never early, at most one longest step late
+        delay = ev["t_applied"] - ev["time"]
+        assert np.all((delay >= 0) & (delay <= code.parameters.timestep))
         assert code.injected_energy == pytest.approx(len(ev) * 0.02, rel=1e-13)
         assert np.all(code.particles.raw("rho")[ev["index"]] > 0.5)  # dense at the time (threshold 1 at t)
         assert np.array_equal(code.particles.raw("id")[ev["index"]], ev["id"])
