@@ -440,6 +440,7 @@ class SPH(HydroCode):
         if not np.isfinite(T_f) or T_f > 2**62:
             raise TimeError(f"{self.name}: t_end = {t_end} is too far on this timeline (timestep / 2**max_level ticks)")
         T_stop = int(T_round) if on_grid else int(np.floor(T_f))
+        self._apply_feedback()  # events overdue at the start (a process that began before model_time)
         while True:
             # the next step end; feedback events due by then are applied after it. Not at the
             # event's own tick: a step must start on a multiple of its length, so heated
