@@ -47,12 +47,27 @@ def _progress(scene: str, integrator: str, row: dict) -> None:
               file=sys.stderr, flush=True)
 
 
-def _run_fast(scene_name, n, t_end, outputs, integrator, json_file) -> None:
+def _settings(pairs, parser) -> dict:
+    """``--set name=value`` pairs as scene keywords (numbers where they parse)."""
+    out = {}
+    for pair in pairs or ():
+        name, sep, value = pair.partition("=")
+        if not sep or not name.isidentifier():
+            parser.error(f"--set wants name=value (e.g. eps=0.05), got {pair!r}")
+        try:
+            out[name] = int(value) if value.lstrip("-").isdigit() else float(value)
+        except ValueError:
+            parser.error(f"--set {name}: {value!r} is not a number")
+    return out
+
+
+def _run_fast(scene_name, n, t_end, outputs, integrator, json_file, settings=None) -> None:
     from .scenes import FAST_RUNNERS
     from .scenes.tables import tables
 
     which = ("fast", "ind") if integrator == "both" else (integrator,)
-    results = [FAST_RUNNERS[scene_name](n=n, t_end=t_end, outputs=outputs, integrator=i, progress=_progress)
+    results = [FAST_RUNNERS[scene_name](n=n, t_end=t_end, outputs=outputs, integrator=i, progress=_progress,
+                                        **(settings or {}))
                for i in which]
     print(tables(results))
     if json_file:
@@ -72,6 +87,8 @@ def main(argv=None) -> int:
     run.add_argument("--integrator", choices=["fast", "ind", "both"], default="fast",
                      help="FAST scenes: the integrator (both: FAST and Ind side by side)")
     run.add_argument("--json", default=None, help="FAST scenes: write tables, history and parameters here")
+    run.add_argument("--set", action="append", metavar="NAME=VALUE",
+                     help="FAST scenes: a build parameter of the scene (eps, theta, cfl, step_factor, dt_max, ...)")
     run.add_argument("--n-galaxy", type=int, default=1000, help="cluster_in_galaxy: galaxy particles")
     run.add_argument("--galaxy-code", choices=["rebound", "direct"], default="rebound")
     rep = sub.add_parser("report", help="work-precision sweep of a FAST scene (FAST and Ind)")
@@ -134,7 +151,16 @@ def main(argv=None) -> int:
         kw = {k: v for k, v in (("n", args.n), ("t_end", args.t_end)) if v is not None}
         print(plummer.table(plummer.run(outputs=args.outputs, **kw)))
     else:
-        _run_fast(args.scene, args.n, args.t_end, args.outputs, args.integrator, args.json)
+        import inspect
+
+        from .scenes import SCENES
+
+        settings = _settings(args.set, parser)
+        allowed = set(inspect.signature(SCENES[args.scene].build).parameters) - {"name", "n", "integrator"}
+        for name in settings:
+            if name not in allowed:
+                parser.error(f"--set {name}: {args.scene} has no such build parameter; choose from {sorted(allowed)}")
+        _run_fast(args.scene, args.n, args.t_end, args.outputs, args.integrator, args.json, settings)
     return 0
 
 

@@ -62,7 +62,7 @@ def run(name: str = "evrard", n: int | None = None, t_end: float | None = None, 
     system, gas, gravity = build(name, n, integrator, **kw)
     e0 = system.energy()
     grid = system.dt_max
-    times = np.unique(np.round(np.linspace(0, t_end, outputs + 1)[1:] / grid) * grid)
+    times = np.unique(np.maximum(np.round(np.linspace(0, t_end, outputs + 1)[1:] / grid), 1) * grid)
     history, t0 = [], time.perf_counter()
     for t in times:
         system.evolve(float(t))
