@@ -2,7 +2,7 @@
 
     python -m bridge                      # default: a short explosion run (N = 8000), FAST and Ind side by side
     python -m bridge run evrard|explosion|galaxy [--integrator fast|ind|both] [--n N] [--t-end T] [--outputs K]
-                                          [--json FILE]
+                                          [--json FILE] [--snapshots DIR] [--set NAME=VALUE ...]
     python -m bridge run cluster_in_galaxy [--t-end MYR] [--n N] [--n-galaxy N] [--galaxy-code rebound|direct]
     python -m bridge run sod               # SPH alone against the exact Riemann solution, three resolutions
     python -m bridge run sedov [--n N]     # SPH alone against the Sedov-Taylor similarity solution
@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 
 import astropy.units as u
@@ -61,12 +62,13 @@ def _settings(pairs, parser) -> dict:
     return out
 
 
-def _run_fast(scene_name, n, t_end, outputs, integrator, json_file, settings=None) -> None:
+def _run_fast(scene_name, n, t_end, outputs, integrator, json_file, settings=None, snapshots=None) -> None:
     from .scenes import FAST_RUNNERS
     from .scenes.tables import tables
 
     which = ("fast", "ind") if integrator == "both" else (integrator,)
     results = [FAST_RUNNERS[scene_name](n=n, t_end=t_end, outputs=outputs, integrator=i, progress=_progress,
+                                        snapshots=None if snapshots is None else os.path.join(snapshots, i),
                                         **(settings or {}))
                for i in which]
     print(tables(results))
@@ -87,6 +89,8 @@ def main(argv=None) -> int:
     run.add_argument("--integrator", choices=["fast", "ind", "both"], default="fast",
                      help="FAST scenes: the integrator (both: FAST and Ind side by side)")
     run.add_argument("--json", default=None, help="FAST scenes: write tables, history and parameters here")
+    run.add_argument("--snapshots", default=None, metavar="DIR",
+                     help="FAST scenes: GADGET-4-layout HDF5 snapshots at t = 0 and every output, in DIR/INTEGRATOR/")
     run.add_argument("--set", action="append", metavar="NAME=VALUE",
                      help="FAST scenes: a build parameter of the scene (eps, theta, cfl, step_factor, dt_max, ...)")
     run.add_argument("--n-galaxy", type=int, default=1000, help="cluster_in_galaxy: galaxy particles")
@@ -160,7 +164,7 @@ def main(argv=None) -> int:
         for name in settings:
             if name not in allowed:
                 parser.error(f"--set {name}: {args.scene} has no such build parameter; choose from {sorted(allowed)}")
-        _run_fast(args.scene, args.n, args.t_end, args.outputs, args.integrator, args.json, settings)
+        _run_fast(args.scene, args.n, args.t_end, args.outputs, args.integrator, args.json, settings, args.snapshots)
     return 0
 
 

@@ -20,6 +20,7 @@ from codes.hydro import SPH
 from codes.ic import evrard
 
 from ..fast import FAST
+from .output import write_output
 from .tables import tables
 
 __all__ = ["build", "run", "tables", "profiles", "shock_radius", "DEFAULTS"]
@@ -49,13 +50,15 @@ def build(name: str = "evrard", n: int = 5000, integrator: str = "fast", cfl: fl
 
 
 def run(name: str = "evrard", n: int | None = None, t_end: float | None = None, outputs: int = 6,
-        integrator: str = "fast", keep_state: bool = False, progress=lambda *a: None, **kw) -> dict:
+        integrator: str = "fast", keep_state: bool = False, progress=lambda *a: None, snapshots: str | None = None,
+        **kw) -> dict:
     """Evolve the scene; the energy history, Tables 1-2 and the parameters.
 
     ``keep_state``: also return the final gas positions (``result["state"]``,
     for comparison with a reference run; not JSON-serialisable).
     ``progress(scene, integrator, row)`` is called after each output (the CLI
-    prints it on a TTY)."""
+    prints it on a TTY). ``snapshots``: a directory for GADGET-layout HDF5
+    snapshots at t = 0 and every output (codes.io)."""
     d = DEFAULTS[name]
     n = d["n"] if n is None else n
     t_end = d["t_end"] if t_end is None else t_end
@@ -64,8 +67,11 @@ def run(name: str = "evrard", n: int | None = None, t_end: float | None = None, 
     grid = system.dt_max
     times = np.unique(np.maximum(np.round(np.linspace(0, t_end, outputs + 1)[1:] / grid), 1) * grid)
     history, t0 = [], time.perf_counter()
-    for t in times:
+    meta = {"scene": name, "integrator": integrator, "parameters": {"n": n, **kw}}
+    write_output(snapshots, 0, system.model_time, {0: gas.particles}, None, meta)
+    for k, t in enumerate(times):
         system.evolve(float(t))
+        write_output(snapshots, k + 1, float(t), {0: gas.particles}, None, meta)
         e = system.energy()
         history.append({"t": float(t), "dE/E": (e["budget"] - e0["budget"]) / abs(e0["total"]),
                         "wall": time.perf_counter() - t0})

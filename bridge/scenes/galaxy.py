@@ -39,6 +39,7 @@ from codes.hydro.feedback import SupernovaFeedback
 from codes.ic.galaxy import DEFAULT_CONVERTER, galaxy
 
 from ..fast import FAST
+from .output import write_output
 
 __all__ = ["UNITS", "DEFAULTS", "build", "run", "phases", "components"]
 
@@ -93,12 +94,14 @@ def phases(gas) -> dict:
 
 
 def run(n: int | None = None, t_end: float | None = None, outputs: int = 8, integrator: str = "fast",
-        keep_state: bool = False, progress=lambda *a: None, **kw) -> dict:
+        keep_state: bool = False, progress=lambda *a: None, snapshots: str | None = None, **kw) -> dict:
     """Evolve the scene; Tables 1-2, the energy and phase history, the parameters.
 
     The system is evolved one dt_max at a time (every particle is synchronised
     there, in FAST as in Ind), so the widest hydro level span of the run is seen.
-    ``keep_state`` adds the final positions of every particle (``result["state"]``).
+    ``keep_state`` adds the final positions of every particle (``result["state"]``);
+    ``snapshots``: a directory for GADGET-layout HDF5 snapshots (gas type 0,
+    dark matter 1, stars 4; kpc, 1e10 Msun, km/s) at t = 0 and every output.
     """
     n = DEFAULTS["n"] if n is None else n
     t_end = DEFAULTS["t_end"] if t_end is None else t_end
@@ -108,11 +111,15 @@ def run(n: int | None = None, t_end: float | None = None, outputs: int = 8, inte
     stops = np.arange(1, max(1, round(t_end / grid)) + 1) * grid
     report = set(np.unique(np.round(np.linspace(0, len(stops), outputs + 1)[1:]).astype(int) - 1).tolist())
     history, span, t0 = [], 0, time.perf_counter()
+    parts = {0: gas.particles, 1: system.systems[1].particles, 4: system.systems[2].particles}
+    meta = {"scene": "galaxy", "integrator": integrator, "parameters": {"n": n, **{k: str(v) for k, v in kw.items()}}}
+    write_output(snapshots, 0, system.model_time, parts, UNITS, meta)
     for i, t in enumerate(stops):
         system.evolve(float(t))
         ph = phases(gas)
         span = max(span, ph["level_span"])
         if i in report:
+            write_output(snapshots, len(history) + 1, float(t), parts, UNITS, meta)
             e = system.energy()
             history.append({"t": float(t), "dE/E": (e["budget"] - e0["budget"]) / abs(e0["total"]),
                             "wall": time.perf_counter() - t0, "injected": e["injected"], "radiated": e["radiated"],
