@@ -9,7 +9,8 @@ after the event time where some particle's step ends.
   seeded ``numpy.random.Generator``, so event times depend on the seed only,
   never on the step pattern: two integrators see the same events.
 * **Place**: one gas particle chosen uniformly among those with
-  rho > ``density_threshold`` (predicted densities at the tick); if none is that
+  rho > ``density_threshold`` (predicted densities at the tick; the one with the
+  largest hash of its index and the event's uniform number); if none is that
   dense, the densest particle is chosen instead. The choice uses a uniform
   number drawn together with the event's waiting time (two draws per event
   from the same Generator, whatever the candidates), so the choice never shifts
@@ -37,6 +38,14 @@ EVENT_DTYPE = np.dtype([("time", "f8"), ("t_applied", "f8"), ("index", "i8"), ("
 """One record per applied event: event time, tick it was applied at, particle index and id, energy (code units)."""
 
 _RATE = (0, 0, -1)
+
+
+def _mix64(z: np.ndarray) -> np.ndarray:
+    """SplitMix64's finaliser (Steele, Lea & Flood 2014): a bijective 64-bit mix, uniform output bits."""
+    with np.errstate(over="ignore"):
+        z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+        z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return z ^ (z >> np.uint64(31))
 
 
 def _scalar(value, dim, converter, name, *, allow_zero=False):
@@ -122,12 +131,19 @@ class SupernovaFeedback:
         return self._draw()[0]
 
     def choose(self, rho: np.ndarray) -> int:
-        """The particle of the next event: uniform among rho > threshold, else the densest."""
+        """The particle (index into ``rho``) of the next event: uniform among rho > threshold, else the densest.
+
+        The candidate with the largest key hash(index, event draw) wins: uniform
+        over the candidates, and a particle crossing the threshold changes the
+        choice only if it is the winner (an index into the candidate list would
+        shift with every change of the set, so runs that differ by round-off
+        would heat different particles)."""
         r = self._draw()[1]
         cand = np.flatnonzero(rho > self.density_threshold)
         if cand.size == 0:
             return int(np.argmax(rho))
-        return int(cand[min(int(r * cand.size), cand.size - 1)])
+        salt = np.uint64(int(r * 2.0**53))
+        return int(cand[np.argmax(_mix64(cand.astype(np.uint64) ^ salt))])
 
     def share(self, c: int, position, mass, h, box, kernel_name: str):
         """(indices, du) that carry the event's energy for chosen particle ``c``."""

@@ -65,6 +65,23 @@ def test_choice_is_uniform_among_dense_particles_else_the_densest():
     assert SupernovaFeedback(1.0, 1.0, density_threshold=2.0).choose(rho) == 99  # none dense: the densest
 
 
+def test_a_particle_crossing_the_threshold_changes_the_choice_only_when_it_wins():
+    # two runs that differ by round-off differ in a marginal candidate or two; the other picks must not shift
+    rng = np.random.default_rng(3)
+    rho = rng.uniform(0.0, 1.0, 500)
+    a, b = (SupernovaFeedback(1.0, 1.0, density_threshold=0.5, seed=8) for _ in range(2))
+    marginal = np.argsort(np.abs(rho - 0.5))[:3]
+    rho_b = rho.copy()
+    rho_b[marginal] = 1.0 - rho_b[marginal]  # three particles cross the threshold one way or the other
+    same, n = 0, 400
+    for _ in range(n):
+        pa, pb = a.choose(rho), b.choose(rho_b)
+        same += pa == pb
+        a.record(0.0, pa, 0)
+        b.record(0.0, pb, 0)
+    assert same >= n * (1 - tol("cooling.choice_shift"))  # ~3 of ~250 candidates: ~1% of the picks may differ
+
+
 def run_with_feedback(cfl, timestep, t_end=0.04):
     fb = SupernovaFeedback(rate=100.0, energy_per_event=0.02, density_threshold=1.0, n_heated="kernel", seed=5)
     p = lattice((10, 10, 10), 0.1, u=1e-3, perturb=0.3, seed=2)
