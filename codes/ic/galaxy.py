@@ -2,7 +2,7 @@
 
 Three components, each of equal-mass particles, in N-body units (G = 1) with
 a converter (default ``nbody_units(mass=1e10 Msun, length=1 kpc)``: one speed
-unit is 207.4 km/s, one time unit 4.714 Myr). Default model (physical):
+unit is 207.4 km/s, one time unit 4.715 Myr). Default model (physical):
 
 * halo: Hernquist (1990) profile, M_h = 1e11 Msun (the model's total mass),
   a = 10 kpc, sampled inside r_max = 100 kpc (82.6% of M_h);
@@ -15,22 +15,26 @@ Both disks are sampled out to 10 scale lengths (a fraction 11 e^-10 = 5e-4 of
 their mass lies beyond). Every component's particles carry its model mass
 inside its cut; the particle mass of a component is that mass over its count.
 
+Positions invert each profile's cumulative mass at stratified ("quiet")
+uniform numbers, and each component is half drawn, half the mirror image
+(-x, -v) of the drawn half, so every component is centred exactly on the others.
+
 Velocities (docs/galaxy_ic.md gives the equations and what is approximate):
 
-* halo: isotropic, from the Hernquist distribution function f(E) (Hernquist
-  1990 eq. 17) by rejection. The disks' contribution to the halo's potential
-  is neglected there (the halo is in equilibrium in its own potential only);
-* stars: circular speed of the total midplane potential (Hernquist halo +
-  Freeman 1970 thin exponential disks), sigma_z^2 = pi G Sigma z_0 (isothermal
-  sheet), sigma_R^2 proportional to Sigma normalised by Q (Hernquist 1993),
-  sigma_phi from the epicyclic ratio kappa^2 / (4 Omega^2) and the mean
-  rotation from the asymmetric-drift equation (Springel, Di Matteo & Hernquist
-  2005, sec. 2.3; Hernquist 1993 eq. 2.28);
-* gas: rotation at the circular speed corrected for pressure support,
+* halo: isotropic, from the distribution function f(E) of the Hernquist
+  density in the halo's potential plus the disks' mass taken as spherical,
+  by Eddington's (1916) inversion on a grid, sampled by rejection; without
+  disks this is Hernquist (1990) eq. 17;
+* stars: v_c^2 = R dPhi/dR at each particle's (R, z) from a tree field of all
+  particles (softened as the gravity code will be, ``softening``),
+  sigma_z^2 = pi G Sigma z_0 (isothermal sheet), sigma_R^2 proportional to
+  Sigma normalised by Q (Hernquist 1993), sigma_phi from the epicyclic ratio
+  kappa^2 / (4 Omega^2) and the mean rotation from the asymmetric-drift
+  equation (Springel, Di Matteo & Hernquist 2005, sec. 2.3; Hernquist 1993);
+* gas: rotation at that v_c corrected for pressure support,
   v_phi^2 = v_c^2 + (R / rho) dP/dR, no dispersion.
 
-The three sets are moved together to the centre-of-mass frame of the whole
-galaxy. Particle types follow GADGET: 1 halo, 4 stars, 0 gas.
+Particle types follow GADGET: 1 halo, 4 stars, 0 gas.
 """
 
 from __future__ import annotations
@@ -509,14 +513,19 @@ def galaxy(n_halo: int, n_disk: int, n_gas: int, *, seed: int | None = 0, conver
     ``model`` overrides the defaults of the module docstring (names in
     ``codes.ic.galaxy._PARAMETERS``: halo_mass, halo_scale, halo_rmax,
     disk_mass, disk_scale, disk_height, toomre_q, gas_mass, gas_scale,
-    gas_height, gas_temperature, mu, n_neighbours), as astropy Quantities or
-    plain numbers in N-body units of ``converter`` (default 1e10 Msun, 1 kpc).
-    ``n_gas = 0`` together with ``gas_mass = 0`` makes a gas-free galaxy.
+    gas_height, gas_temperature, mu, softening, n_neighbours), as astropy
+    Quantities or plain numbers in N-body units of ``converter`` (default
+    1e10 Msun, 1 kpc). ``softening`` is the Plummer softening of the gravity
+    code the galaxy will run under (default 0): the disks' rotation balances
+    that softened force. ``n_gas = 0`` with ``gas_mass = 0`` makes a gas-free
+    galaxy.
 
     Particle masses: the default model has 8.26e10 Msun of halo and 5e9 Msun
     of stars, so ``n_halo = 16.5 n_disk`` gives equal dark and star particle
-    masses; keep the dark particles at most a few times heavier than the
-    stars, or their encounters heat the disk (Lacey & Ostriker 1985).
+    masses, the ideal; dark particles heavier than the stars heat the disk by
+    their encounters (Lacey & Ostriker 1985), so keep m_dark / m_star below
+    ~5-10 (the equilibrium test runs 30000 + 4000: 2.2). Gas particles of the
+    default model are 1.5 / 5 of the star mass for n_gas = n_disk.
 
     Returns a :class:`Galaxy` (halo, stars, gas, model, converter); the sets
     carry the converter, so their values read out in physical units.

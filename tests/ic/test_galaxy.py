@@ -102,7 +102,8 @@ def test_halo_follows_the_truncated_hernquist_mass_profile(gal):
     assert r.max() <= m.halo_rmax
     norm = hernquist_mass(m.halo_rmax, m.halo_mass, m.halo_scale)
     d = ks_distance(r, lambda x: hernquist_mass(x, m.halo_mass, m.halo_scale) / norm)
-    assert d < tol("galaxy_ic.ks_coefficient") / np.sqrt(len(r) / 2)
+    assert d < tol("galaxy_ic.ks_coefficient") / np.sqrt(len(r) / 2)  # a random sample would pass this
+    assert d * len(r) / 2 <= tol("galaxy_ic.quiet_strata")  # quiet sampling: one draw per 2/n of the mass
     assert gal.halo.raw("mass").sum() == pytest.approx(m.halo_mass_sampled, rel=1e-12)
 
 
@@ -114,14 +115,18 @@ def test_disks_follow_exponential_surface_density_and_sech2_vertical_profile(gal
     R, z, *_ = cylindrical(p)
     n_eff = len(R) / 2
     crit = tol("galaxy_ic.ks_coefficient") / np.sqrt(n_eff)
-    assert ks_distance(R, lambda x: exponential_fraction(x / scale) / exponential_fraction(DISK_CUT)) < crit
+    d_R = ks_distance(R, lambda x: exponential_fraction(x / scale) / exponential_fraction(DISK_CUT))
     # sech^2(z / z0): the cumulative fraction of |z| is tanh(|z| / z0)
-    assert ks_distance(np.abs(z), lambda x: np.tanh(x / height)) < crit
-    # binned surface density against Sigma_0 exp(-R / R_d), within 4 Poisson sigma per bin
+    d_z = ks_distance(np.abs(z), lambda x: np.tanh(x / height))
+    assert d_R < crit and d_z < crit
+    # quiet sampling: one draw per 1/n_eff of the mass in R, per 2/n_eff in |z| (z is stratified on both sides)
+    assert d_R * n_eff <= tol("galaxy_ic.quiet_strata") and d_z * n_eff <= 2 * tol("galaxy_ic.quiet_strata")
+    # binned surface density against Sigma_0 exp(-R / R_d): each bin holds its model count to
+    # the one stratum cut by each of its edges
     edges = np.linspace(0.0, 4.0, 9) * scale
     counts = np.histogram(R, edges)[0] / 2  # independent (unmirrored) counts
     expect = n_eff * np.diff(exponential_fraction(edges / scale)) / exponential_fraction(DISK_CUT)
-    assert np.all(np.abs(counts - expect) < tol("galaxy_ic.poisson_sigmas") * np.sqrt(expect))
+    assert np.all(np.abs(counts - expect) <= 2)
 
 
 # --- velocities --------------------------------------------------------------------------------
@@ -227,6 +232,25 @@ def test_disks_rotate_with_the_radial_force_of_the_particles(gal):
     assert np.all(gal.gas.raw("h") > 0) and set(np.unique(gal.gas.raw("type"))) == {0}
 
 
+def test_hot_gas_rotates_slower_by_its_pressure_gradient():
+    # At 3e5 K, (gamma - 1) u R / R_g is 20-60% of v_c^2 beyond R_g (> 10% asserted): the correction is resolved.
+    g = galaxy(20000, 4000, 4000, seed=2, gas_temperature=3e5 * u.K)
+    m = g.model
+    sets = (g.halo, g.stars, g.gas)
+    x = np.concatenate([s.raw("position") for s in sets])
+    mass = np.concatenate([s.raw("mass") for s in sets])
+    pos = g.gas.raw("position")
+    a = direct_field(pos, x, mass, self_index=len(g.halo) + len(g.stars) + np.arange(len(pos))).acceleration
+    vc2 = -(pos[:, 0] * a[:, 0] + pos[:, 1] * a[:, 1])
+    R, _, _, v_phi, _ = cylindrical(g.gas)
+    pressure = (GAMMA - 1) * m.gas_u * R / m.gas_scale
+    for lo, hi in itertools.pairwise(np.array([1.0, 2.0, 3.0, 4.5]) * m.gas_scale):
+        s = (R > lo) & (R < hi)
+        assert np.mean(pressure[s]) / np.mean(vc2[s]) > 0.1
+        ratio = np.mean(v_phi[s] ** 2) / np.mean(vc2[s] - pressure[s])
+        assert ratio == pytest.approx(1, abs=tol("galaxy_ic.force_balance")), (lo, hi, ratio)
+
+
 # --- global --------------------------------------------------------------------------------------
 
 
@@ -250,34 +274,49 @@ def test_virial_ratio_of_the_whole_galaxy():
     assert abs(ratio - 1) < 0.03
 
 
-def test_collisionless_galaxy_stays_in_equilibrium_under_tree_gravity():
-    g = galaxy(10000, 4000, 0, seed=5, gas_mass=0, softening=0.1)
+def evolve_collisionless(n_halo, n_disk, seed, eps=0.1, periods=2.0, outputs=8):
+    """Halo + stars (gas-free model) under TreeGravity with the IC's softening: the largest relative
+    change over ``outputs`` snapshots of the halo's and the disk's half-mass radii and of the mean
+    rotation in |R - R_d| < R_d / 2, and the relative energy error."""
+    g = galaxy(n_halo, n_disk, 0, seed=seed, gas_mass=0, softening=eps)
     m = g.model
-    code = TreeGravity(g.converter, epsilon=0.1, dt_max=0.5, step_factor=0.3)
+    code = TreeGravity(g.converter, epsilon=eps, dt_max=0.5, step_factor=0.3)
     code.particles.add_particles(g.halo)
     code.particles.add_particles(g.stars)
-    nh = len(g.halo)
 
     def measure():
         x, v = code.positions, code.velocities
-        d = slice(nh, None)
+        d = slice(n_halo, None)
         R = np.hypot(x[d, 0], x[d, 1])
         v_phi = (x[d, 0] * v[d, 1] - x[d, 1] * v[d, 0]) / R
         ring = np.abs(R - m.disk_scale) < 0.5 * m.disk_scale
-        return np.median(np.linalg.norm(x[:nh], axis=1)), np.median(R), v_phi[ring].mean()
+        return np.array([np.median(np.linalg.norm(x[:n_halo], axis=1)), np.median(R), v_phi[ring].mean()])
 
-    period = 2 * np.pi * m.disk_scale / np.sqrt(m.circular_speed2(m.disk_scale))
-    r_h0, R_d0, v0 = measure()
+    period = 2 * np.pi * m.disk_scale / np.sqrt(m.circular_speed2(m.disk_scale))  # 33.8 = 160 Myr
+    start = measure()
     e0 = code.kinetic() + code.potential()
     worst = np.zeros(3)
-    for t in np.linspace(0.25, 2.0, 8) * period:
+    for t in np.linspace(periods / outputs, periods, outputs) * period:
         code.evolve(t)
-        r_h, R_d, v = measure()
-        worst = np.maximum(worst, np.abs([r_h / r_h0 - 1, R_d / R_d0 - 1, v / v0 - 1]))
+        worst = np.maximum(worst, np.abs(measure() / start - 1))
+    return worst, abs((code.kinetic() + code.potential()) / e0 - 1)
+
+
+def test_collisionless_galaxy_stays_in_equilibrium_under_tree_gravity():
+    worst, de = evolve_collisionless(30000, 4000, seed=5)
     assert worst[0] < tol("galaxy_ic.halo_half_mass_drift")
     assert worst[1] < tol("galaxy_ic.disk_half_mass_drift")
     assert worst[2] < tol("galaxy_ic.rotation_drift")
-    assert abs((code.kinetic() + code.potential()) / e0 - 1) < 1e-2  # the integration itself is sound
+    assert de < 1e-2  # the integration itself is sound (measured 2e-4)
+
+
+@pytest.mark.slow
+def test_collisionless_galaxy_equilibrium_at_higher_resolution():
+    worst, de = evolve_collisionless(120000, 16000, seed=5)
+    assert worst[0] < tol("galaxy_ic.halo_half_mass_drift_slow")
+    assert worst[1] < tol("galaxy_ic.disk_half_mass_drift_slow")
+    assert worst[2] < tol("galaxy_ic.rotation_drift_slow")
+    assert de < 1e-2
 
 
 # --- units, reproducibility, bad input -------------------------------------------------------------
