@@ -595,7 +595,7 @@ def galaxy(n_halo: int, n_disk: int, n_gas: int, *, seed: int | None = 0, conver
     g_vel = _cylindrical_to_cartesian(phig, np.zeros(kg), vphig, np.zeros(kg))
     sigma0g = m.gas_mass / (2 * np.pi * m.gas_scale**2)
     rho = sigma0g * np.exp(-Rg / m.gas_scale) / (2 * m.gas_height) / np.cosh(g_pos[:, 2] / m.gas_height) ** 2
-    g_h = smoothing_guess(m.gas_mass_sampled / max(n_gas, 1), np.maximum(rho, 1e-300), m.n_neighbours)
+    g_h = smoothing_guess(m.gas_mass_sampled / max(n_gas, 1), rho, m.n_neighbours)
 
     def make(n, kind, total, pos, vel, **extra):
         """n particles of mass total / n: the drawn ones and their mirror images, in their

@@ -351,6 +351,7 @@ def test_physical_units_seed_and_centre_of_mass(gal):
     ((10, 10, 10), {"gas_temperature": 1 * u.kpc}, UnitError, "galaxy.gas_temperature: expected a temperature"),
     ((10, 10, 10), {"disk_radius": 3 * u.kpc}, ParameterError, "unknown model parameter.*disk_radius"),
     ((10, 10, 0), {}, ParameterError, "give both as 0 for a gas-free galaxy"),
+    ((10, 10, 10), {"converter": "kpc"}, ParameterError, "converter must come from codes.nbody_units"),
 ])
 def test_bad_input_names_the_field_and_the_fix(args, model, error, match):
     with pytest.raises(error, match=match):
