@@ -30,7 +30,7 @@ Velocities (docs/galaxy_ic.md gives the equations and what is approximate):
   sigma_z^2 = pi G Sigma z_0 (isothermal sheet), sigma_R^2 proportional to
   Sigma normalised by Q (Hernquist 1993), sigma_phi from the epicyclic ratio
   kappa^2 / (4 Omega^2) and the mean rotation from the asymmetric-drift
-  equation (Springel, Di Matteo & Hernquist 2005, sec. 2.3; Hernquist 1993);
+  equation (Hernquist 1993; Springel, Di Matteo & Hernquist 2005);
 * gas: rotation at that v_c corrected for pressure support,
   v_phi^2 = v_c^2 + (R / rho) dP/dR, no dispersion.
 
@@ -566,7 +566,7 @@ def galaxy(n_halo: int, n_disk: int, n_gas: int, *, seed: int | None = 0, conver
         lnR = np.log(np.maximum(R, R_tab[0]))
         return np.interp(lnR, lnR_tab, vc2_tab), np.interp(lnR, lnR_tab, kappa2_tab)
 
-    # Stellar disk (Hernquist 1993 sec. 2.2; Springel, Di Matteo & Hernquist 2005 sec. 2.3).
+    # Stellar disk (Hernquist 1993; Springel, Di Matteo & Hernquist 2005).
     sigma0 = m.disk_mass / (2 * np.pi * m.disk_scale**2)
     Sigma = sigma0 * np.exp(-R / m.disk_scale)
     vc2_mid, kappa2 = midplane(R)
@@ -581,7 +581,7 @@ def galaxy(n_halo: int, n_disk: int, n_gas: int, *, seed: int | None = 0, conver
     ratio = kappa2 * np.maximum(R, R_tab[0]) ** 2 / (4 * vc2_mid)
     sphi2 = sR2 * ratio
     # Asymmetric drift from the radial Jeans equation with rho sigma_R^2 ~ Sigma^2 ~ exp(-2R/R_d)
-    # (BT08 eq. 4.228; Hernquist 1993 eq. 2.28): v_phi^2 = v_c^2 + sigma_R^2 (1 - kappa^2/(4 Omega^2) - 2R/R_d),
+    # (BT08 eq. 4.228; Hernquist 1993): v_phi^2 = v_c^2 + sigma_R^2 (1 - kappa^2/(4 Omega^2) - 2R/R_d),
     # v_c^2 = R dPhi/dR at the particle, clipped at 0 near the centre, where the disk is too hot for it.
     vphi_mean = np.sqrt(np.maximum(vc2_at(R, s_pos[:, 2]) + sR2 * (1 - ratio - 2 * R / m.disk_scale), 0.0))
     s_vel = _cylindrical_to_cartesian(phi,

@@ -48,8 +48,8 @@ def cylindrical(p):
 
 
 def jeans_sigma_r2(r, m):
-    """Isotropic Jeans equation sigma_r^2 = (1/rho) int_r^inf rho G M_tot / r'^2 dr' (BT08 eq. 4.216 with
-    beta = 0) for the Hernquist halo in the halo + spherically averaged disks, by quadrature."""
+    """Isotropic spherical Jeans equation, sigma_r^2 = (1/rho) int_r^inf rho G M_tot / r'^2 dr', for the
+    Hernquist halo in the halo + spherically averaged disks, by quadrature."""
     out = []
     for r0 in np.atleast_1d(r):
         s = np.geomspace(r0, 1e6 * m.halo_scale, 20001)
@@ -266,7 +266,7 @@ def test_virial_ratio_of_the_whole_galaxy():
     thermal = 3 * (GAMMA - 1) * np.dot(g.gas.raw("mass"), g.gas.raw("u"))
     ratio = (2 * K + thermal) / abs(W)
     # The virial theorem of the halo cut at r_max has the surface term 4 pi r_max^3 rho sigma_r^2
-    # (BT08 eq. 4.249 with the pressure of the missing halo): 2K + W = S, S / |W| ~ 1.7%.
+    # (the pressure of the missing outer halo on the cut): 2K + W = S, S / |W| = 1.4%.
     rc = m.halo_rmax
     rho = m.halo_mass * m.halo_scale / (2 * np.pi * rc * (rc + m.halo_scale) ** 3)
     surface = 4 * np.pi * rc**3 * rho * jeans_sigma_r2(rc, m)[0]
