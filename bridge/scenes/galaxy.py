@@ -67,7 +67,7 @@ def build(n: int = DEFAULTS["n"], integrator: str = "fast", cfl: float = 0.3, st
     """The scene's codes: gas (SPH + cooling + feedback), halo and stars (collisionless), tree, FAST."""
     n_halo, n_disk, n_gas = components(n)
     cooling = Cooling(UNITS)
-    g = galaxy(n_halo, n_disk, n_gas, seed=seed, converter=UNITS, mu=cooling.mu)
+    g = galaxy(n_halo, n_disk, n_gas, seed=seed, converter=UNITS, mu=cooling.mu, softening=eps)
     threshold = (DEFAULTS["sn_threshold"] * 1.6726e-24 * u.g / X_HYDROGEN).to(u.g / u.cm**3)
     # Each event heats one particle by DELTA_T (Dalla Vecchia & Schaye 2012, sec. 2): the hot
     # phase does not depend on the particle mass; the energy is that of E / 1e51 erg supernovae

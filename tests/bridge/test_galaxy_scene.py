@@ -7,7 +7,7 @@ from bridge.scenes import galaxy
 
 
 def test_galaxy_keeps_hot_and_cold_gas_conserves_its_budget_and_fast_saves_gravity_steps():
-    res = {i: galaxy.run(n=1500, t_end=1.0, outputs=2, integrator=i, keep_state=True) for i in ("fast", "ind")}
+    res = {i: galaxy.run(n=3000, t_end=1.0, outputs=2, integrator=i, keep_state=True) for i in ("fast", "ind")}
     for r in res.values():
         last = r["history"][-1]
         assert np.isfinite(r["state"]["position"]).all()
