@@ -2,7 +2,8 @@
 
     python -m bridge                      # default: a short explosion run (N = 8000), FAST and Ind side by side
     python -m bridge run evrard|explosion [--integrator fast|ind|both] [--n N] [--t-end T] [--outputs K]
-                                          [--json FILE]
+                                          [--json FILE] [--checkpoint FILE] [--checkpoint-every 10m|sim:0.5]
+                                          [--restart FILE]
     python -m bridge run cluster_in_galaxy [--t-end MYR] [--n N] [--n-galaxy N] [--galaxy-code rebound|direct]
     python -m bridge run sod               # SPH alone against the exact Riemann solution, three resolutions
     python -m bridge run sedov [--n N]     # SPH alone against the Sedov-Taylor similarity solution
@@ -14,6 +15,15 @@
 
 Times of the Evrard scenes are in N-body units (G = M = R = 1), of the
 cluster scene in Myr.
+
+Checkpoints of the FAST scenes (docs/checkpoints.md): ``--checkpoint-every``
+takes a wall-clock interval (``30s``, ``10m``, ``1h``) or a model-time interval
+(``sim:0.5``); checkpoints go to ``--checkpoint`` (default
+``checkpoint_SCENE_INTEGRATOR.h5`` here), are written at synchronised times
+only and once more at the end. ``--restart FILE`` continues a run to its
+t_end (or a later ``--t-end``) bit for bit. SIGTERM/SIGINT write a checkpoint
+at the next synchronised time and exit with code 75; a failed step exits
+with code 70 naming the last good checkpoint.
 """
 
 from __future__ import annotations
@@ -21,8 +31,14 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 
 import astropy.units as u
+
+from codes.errors import ParameterError, SnapshotError
+
+from .runner import EXIT_FAILED, EXIT_INTERRUPTED, Checkpointing, Interrupted, RunFailed, parse_every, \
+    restart_arguments
 
 FAST_SCENES = ("evrard", "explosion")
 DEFAULT = {"scene": "explosion", "n": 8000, "t_end": 0.5, "outputs": 4, "integrator": "both"}
@@ -34,7 +50,7 @@ def _run_cluster(args) -> None:
     n = 500 if args.n is None else args.n
     t_end = 50.0 if args.t_end is None else args.t_end
     rows = scene.run(t_end=t_end * u.Myr, n_cluster=n, n_galaxy=args.n_galaxy,
-                     galaxy_code=args.galaxy_code, outputs=args.outputs)
+                     galaxy_code=args.galaxy_code, outputs=5 if args.outputs is None else args.outputs)
     print(f"scene cluster_in_galaxy: Plummer cluster (N = {n}, DirectGravity) in a live Plummer galaxy "
           f"(N = {args.n_galaxy}, {args.galaxy_code}), Bridge dt = 1 Myr, one-way coupling")
     print(scene.table(rows))
@@ -47,16 +63,77 @@ def _progress(scene: str, integrator: str, row: dict) -> None:
               file=sys.stderr, flush=True)
 
 
-def _run_fast(scene_name, n, t_end, outputs, integrator, json_file) -> None:
+def _log(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
+
+
+def _run_fast(scene_name, n, t_end, outputs, integrator, json_file, checkpoints=None) -> None:
+    """Run FAST and/or Ind; ``checkpoints(integrator)`` gives each run's Checkpointing (None: none)."""
     from .scenes import evrard as scene
 
     which = ("fast", "ind") if integrator == "both" else (integrator,)
-    results = [scene.run(scene_name, n=n, t_end=t_end, outputs=outputs, integrator=i, progress=_progress)
+    results = [scene.run(scene_name, n=n, t_end=t_end, outputs=outputs, integrator=i, progress=_progress,
+                         checkpoint=None if checkpoints is None else checkpoints(i))
                for i in which]
     print(scene.tables(results))
     if json_file:
         with open(json_file, "w") as f:
             json.dump(results, f, indent=1)
+
+
+def _restart_fast(args, parser) -> None:
+    """``run SCENE --restart FILE``: the run stored in FILE, to its t_end or to --t-end."""
+    from .scenes import evrard as scene
+
+    try:
+        name, stored = restart_arguments(args.restart)
+    except SnapshotError as exc:
+        parser.error(str(exc))
+    if name != args.scene:
+        parser.error(f"{args.restart} is a checkpoint of scene {name!r}; run `python -m bridge run {name} "
+                     f"--restart {args.restart}`")
+    for opt, key in (("n", "n"), ("outputs", "outputs"), ("integrator", "integrator")):
+        given = getattr(args, opt)
+        if given is not None and given != stored[key]:
+            parser.error(f"--{opt} {given}: {args.restart} was written with {key} = {stored[key]!r}; "
+                         "leave it out (a restart runs the stored set-up; only --t-end may change)")
+    if args.t_end is not None:
+        stored["t_end"] = args.t_end
+    every = None if args.checkpoint_every is None else parse_every(args.checkpoint_every)
+    ck = Checkpointing(Path(args.checkpoint or args.restart), every=every, restart=Path(args.restart), log=_log)
+    result = scene.run(**stored, progress=_progress, checkpoint=ck)
+    print(scene.tables([result]))
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump([result], f, indent=1)
+
+
+def _fast_command(args, parser) -> int:
+    """A FAST scene from the command line, with checkpoints; the exit code."""
+    if args.integrator == "both" and (args.checkpoint or args.restart):
+        parser.error("--checkpoint and --restart take one run: give --integrator fast or ind")
+    try:
+        if args.restart:
+            _restart_fast(args, parser)
+            return 0
+        every = None if args.checkpoint_every is None else parse_every(args.checkpoint_every)
+        wanted = every is not None or args.checkpoint is not None
+
+        def checkpoints(integrator: str) -> Checkpointing:
+            path = Path(args.checkpoint or f"checkpoint_{args.scene}_{integrator}.h5")
+            return Checkpointing(path, every=every, final=wanted, log=_log if wanted else lambda line: None)
+
+        _run_fast(args.scene, args.n, args.t_end, 5 if args.outputs is None else args.outputs,
+                  args.integrator or "fast", args.json, checkpoints)
+    except ParameterError as exc:
+        parser.error(str(exc))
+    except Interrupted as exc:
+        _log(str(exc))
+        return EXIT_INTERRUPTED
+    except RunFailed as exc:
+        _log(f"error: {exc}")
+        return EXIT_FAILED
+    return 0
 
 
 def main(argv=None) -> int:
@@ -67,10 +144,16 @@ def main(argv=None) -> int:
     run.add_argument("scene", choices=[*FAST_SCENES, "cluster_in_galaxy", "sod", "sedov", "plummer"])
     run.add_argument("--t-end", type=float, default=None, help="end time (the scene's default)")
     run.add_argument("--n", type=int, default=None, help="particles (the scene's default)")
-    run.add_argument("--outputs", type=int, default=5, help="rows in the energy table (default 5)")
-    run.add_argument("--integrator", choices=["fast", "ind", "both"], default="fast",
-                     help="FAST scenes: the integrator (both: FAST and Ind side by side)")
+    run.add_argument("--outputs", type=int, default=None, help="rows in the energy table (default 5)")
+    run.add_argument("--integrator", choices=["fast", "ind", "both"], default=None,
+                     help="FAST scenes: the integrator (default fast; both: FAST and Ind side by side)")
     run.add_argument("--json", default=None, help="FAST scenes: write tables, history and parameters here")
+    run.add_argument("--checkpoint", default=None, metavar="FILE",
+                     help="FAST scenes: checkpoint file (default checkpoint_SCENE_INTEGRATOR.h5 here)")
+    run.add_argument("--checkpoint-every", default=None, metavar="X",
+                     help="FAST scenes: checkpoint every wall-clock interval (30s, 10m, 1h) or model time (sim:0.5)")
+    run.add_argument("--restart", default=None, metavar="FILE",
+                     help="FAST scenes: continue the run stored in this checkpoint (to its t_end, or --t-end)")
     run.add_argument("--n-galaxy", type=int, default=1000, help="cluster_in_galaxy: galaxy particles")
     run.add_argument("--galaxy-code", choices=["rebound", "direct"], default="rebound")
     rep = sub.add_parser("report", help="work-precision sweep of a FAST scene (FAST and Ind)")
@@ -117,6 +200,8 @@ def main(argv=None) -> int:
         v = getattr(args, field)
         if v is not None and v <= 0:
             parser.error(f"--{field.replace('_', '-')} must be > 0")
+    if args.scene not in FAST_SCENES and (args.checkpoint or args.checkpoint_every or args.restart):
+        parser.error(f"--checkpoint, --checkpoint-every and --restart are for the FAST scenes {list(FAST_SCENES)}")
     if args.scene == "cluster_in_galaxy":
         _run_cluster(args)
     elif args.scene == "sod":
@@ -131,9 +216,10 @@ def main(argv=None) -> int:
         from .scenes import plummer
 
         kw = {k: v for k, v in (("n", args.n), ("t_end", args.t_end)) if v is not None}
-        print(plummer.table(plummer.run(outputs=args.outputs, **kw)))
+        kw = {k: v for k, v in (("n", args.n), ("t_end", args.t_end)) if v is not None}
+        print(plummer.table(plummer.run(outputs=5 if args.outputs is None else args.outputs, **kw)))
     else:
-        _run_fast(args.scene, args.n, args.t_end, args.outputs, args.integrator, args.json)
+        return _fast_command(args, parser)
     return 0
 
 

@@ -11,8 +11,6 @@ the energy error against time and the paper's Tables 1 (wall time) and 2
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 
 from codes.gravity import TreeGravity
@@ -20,6 +18,7 @@ from codes.hydro import SPH
 from codes.ic import evrard
 
 from ..fast import FAST
+from ..runner import drive
 from .tables import tables
 
 __all__ = ["build", "run", "tables", "profiles", "shock_radius", "DEFAULTS"]
@@ -49,27 +48,23 @@ def build(name: str = "evrard", n: int = 5000, integrator: str = "fast", cfl: fl
 
 
 def run(name: str = "evrard", n: int | None = None, t_end: float | None = None, outputs: int = 6,
-        integrator: str = "fast", keep_state: bool = False, progress=lambda *a: None, **kw) -> dict:
+        integrator: str = "fast", keep_state: bool = False, progress=lambda *a: None, checkpoint=None,
+        **kw) -> dict:
     """Evolve the scene; the energy history, Tables 1-2 and the parameters.
 
-    ``keep_state``: also return the final gas positions (``result["state"]``,
-    for comparison with a reference run; not JSON-serialisable).
-    ``progress(scene, integrator, row)`` is called after each output (the CLI
-    prints it on a TTY)."""
+    ``keep_state``: also return the final gas state (``result["state"]``:
+    position, velocity, u, h, rho, for comparison with a reference run; not
+    JSON-serialisable). ``progress(scene, integrator, row)`` is called after
+    each output (the CLI prints it on a TTY). ``checkpoint``: a
+    :class:`bridge.runner.Checkpointing` (checkpoints, restart; docs/checkpoints.md)."""
     d = DEFAULTS[name]
     n = d["n"] if n is None else n
     t_end = d["t_end"] if t_end is None else t_end
     system, gas, gravity = build(name, n, integrator, **kw)
-    e0 = system.energy()
     grid = system.dt_max
     times = np.unique(np.round(np.linspace(0, t_end, outputs + 1)[1:] / grid) * grid)
-    history, t0 = [], time.perf_counter()
-    for t in times:
-        system.evolve(float(t))
-        e = system.energy()
-        history.append({"t": float(t), "dE/E": (e["budget"] - e0["budget"]) / abs(e0["total"]),
-                        "wall": time.perf_counter() - t0})
-        progress(name, integrator, history[-1])
+    history = drive(system, name, times, progress=progress, checkpoint=checkpoint,
+                    args=dict(name=name, n=n, t_end=t_end, outputs=outputs, integrator=integrator, **kw))
     c, hc, tc = system.counters, gas.counters, gravity.tree_counters
     out = {
         "scene": name, "integrator": integrator, "n": len(gas.particles), "t_end": float(times[-1]),
@@ -84,7 +79,7 @@ def run(name: str = "evrard", n: int | None = None, t_end: float | None = None, 
                    "hydro steps": hc.steps, "N_int,hydro": hc.particle_steps, "tree builds": tc.builds},
     }
     if keep_state:
-        out["state"] = {"position": gas.positions.copy()}
+        out["state"] = {f: gas.particles.raw(f).copy() for f in ("position", "velocity", "u", "h", "rho")}
     return out
 
 

@@ -1,0 +1,308 @@
+"""Checkpoints (codes.io.checkpoint) and the run driver (bridge.runner): bit-identical restarts, safe failure.
+
+Every comparison is exact (np.array_equal): a restart must continue the run
+bit for bit on the same machine and thread count, so no tolerance applies.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+
+import h5py
+import numpy as np
+import pytest
+
+from bridge import Bridge
+from bridge.runner import Checkpointing, Interrupted, RunFailed, parse_every
+from bridge.scenes import evrard as scene
+from codes.errors import ParameterError, SnapshotError
+from codes.gravity import DirectGravity, ReboundGravity
+from codes.ic import plummer
+from codes.io.checkpoint import read_checkpoint, restore, write_checkpoint
+
+RUN = {"name": "explosion", "n": 300, "t_end": 1.0, "outputs": 2}  # 389 particles, ~0.6 s a run
+FIELDS = ("position", "velocity", "u", "h", "rho")
+_REFS: dict = {}
+
+
+def reference(integrator: str, **over) -> dict:
+    """The run in one go (no checkpoints), computed once per set-up."""
+    kw = {**RUN, "integrator": integrator, **over}
+    key = tuple(sorted(kw.items()))
+    if key not in _REFS:
+        _REFS[key] = scene.run(**kw, keep_state=True)
+    return _REFS[key]
+
+
+def assert_same_run(got: dict, ref: dict) -> None:
+    for f in FIELDS:
+        assert np.array_equal(got["state"][f], ref["state"][f]), f
+    assert got["table2"] == ref["table2"]
+    assert [h["dE/E"] for h in got["history"]] == [h["dE/E"] for h in ref["history"]]
+
+
+def work(counters) -> dict:
+    """The counters of work (not of seconds, which no two runs share)."""
+    return {k: v for k, v in vars(counters).items() if not k.startswith("seconds")}
+
+
+def sigterm_at(t_stop: float):
+    """A progress callback that sends this process SIGTERM at the output t_stop."""
+    def progress(name, integrator, row):
+        if row["t"] == t_stop:
+            signal.raise_signal(signal.SIGTERM)
+    return progress
+
+
+def digest(path) -> str:
+    return hashlib.sha256(open(path, "rb").read()).hexdigest()
+
+
+@pytest.fixture
+def half(tmp_path):
+    """A checkpoint of the FAST run at T/2 (written on SIGTERM) and the path."""
+    path = tmp_path / "half.h5"
+    with pytest.raises(Interrupted) as exc:
+        scene.run(**RUN, integrator="fast", progress=sigterm_at(0.5), checkpoint=Checkpointing(path))
+    assert exc.value.checkpoint == path and exc.value.time == 0.5
+    return path
+
+
+# ---------------------------------------------------------------- restart
+@pytest.mark.parametrize("integrator", ["fast", "ind"])
+def test_restart_from_half_time_is_bit_identical(tmp_path, integrator):
+    path = tmp_path / "ck.h5"
+    with pytest.raises(Interrupted, match="stopped on SIGTERM at t = 0.5"):
+        scene.run(**RUN, integrator=integrator, progress=sigterm_at(0.5), checkpoint=Checkpointing(path))
+    assert read_checkpoint(path).time == 0.5
+    got = scene.run(**RUN, integrator=integrator, keep_state=True,
+                    checkpoint=Checkpointing(tmp_path / "next.h5", restart=path))
+    assert_same_run(got, reference(integrator))
+    assert read_checkpoint(tmp_path / "next.h5").time == 1.0  # the end of the run, written once more
+
+
+def test_evolve_split_at_era_ends_is_the_one_call_result():
+    """The driver evolves one dt_max at a time: the same bits as one evolve per output."""
+    system, gas, _ = scene.build("explosion", 300, "fast")
+    for t in (0.5, 1.0):
+        system.evolve(t)
+        system.energy()
+    ref = reference("fast")
+    for f in FIELDS:
+        assert np.array_equal(gas.particles.raw(f), ref["state"][f]), f
+
+
+def test_classic_bridge_restart_is_bit_identical(tmp_path):
+    def bridged():
+        p = plummer(64, seed=3)
+        a, b = (DirectGravity(epsilon=0.05, timestep=1 / 64, threads=1) for _ in range(2))
+        a.particles.add_particles(p[:32])
+        b.particles.add_particles(p[32:])
+        br = Bridge(timestep=1 / 32)
+        br.add_system(a, (b,))
+        br.add_system(b, (a,))
+        return br, a, b
+
+    ref, ra, rb = bridged()
+    ref.evolve(0.5)
+    ref.evolve(1.0)
+    one, _, _ = bridged()
+    one.evolve(0.5)
+    write_checkpoint(tmp_path / "b.h5", one)
+    two, a, b = bridged()
+    restore(two, tmp_path / "b.h5")
+    two.evolve(1.0)
+    for x, y in ((a, ra), (b, rb)):
+        assert np.array_equal(x.positions, y.positions) and np.array_equal(x.velocities, y.velocities)
+        assert work(x.counters) == work(y.counters) and x.time == y.time == 1.0
+    assert two._kick_work == ref._kick_work and two.counters["steps"] == ref.counters["steps"]
+
+
+def test_new_attributes_ledgers_and_generators_are_captured(tmp_path):
+    """A ledger and a Generator (e.g. feedback's) on a code need no change to the checkpoint code."""
+    def built():
+        system, gas, _ = scene.build("explosion", 300, "fast")
+        gas.radiated_energy = 0.0
+        gas.parameters._values["feedback"] = np.random.default_rng(7)
+        return system, gas
+
+    system, gas = built()
+    system.evolve(0.25)
+    gas.radiated_energy = 0.125
+    gen = gas.parameters.feedback
+    gen.random(5)
+    write_checkpoint(tmp_path / "g.h5", system)
+    expected = gen.random(3)
+    again, gas2 = built()
+    held = gas2.parameters.feedback
+    restore(again, tmp_path / "g.h5")
+    assert gas2.radiated_energy == 0.125
+    assert gas2.parameters.feedback is held  # restored in place: whoever holds the Generator sees it
+    assert np.array_equal(held.random(3), expected)
+
+
+# ---------------------------------------------------------------- killed writers, signals
+KILLED_WRITER = textwrap.dedent("""
+    import os, signal, sys
+    import h5py
+    import bridge.runner as runner
+    from bridge.scenes import evrard
+    real_write, real_create = runner.write_checkpoint, h5py.Group.create_dataset
+    writes = [0]
+    def create_then_die(self, *a, **k):
+        create_then_die.n += 1
+        if create_then_die.n == 20:  # midway through the second checkpoint's datasets
+            os.kill(os.getpid(), signal.SIGKILL)
+        return real_create(self, *a, **k)
+    create_then_die.n = 0
+    def write(*a, **k):
+        writes[0] += 1
+        if writes[0] == 2:
+            h5py.Group.create_dataset = create_then_die
+        return real_write(*a, **k)
+    runner.write_checkpoint = write
+    evrard.run({run}, integrator="fast",
+               checkpoint=runner.Checkpointing(sys.argv[1], every=runner.parse_every("sim:0.25")))
+""")
+
+
+def test_killed_while_writing_leaves_the_last_checkpoint_and_restart_is_exact(tmp_path):
+    path = tmp_path / "ck.h5"
+    code = KILLED_WRITER.format(run=", ".join(f"{k}={v!r}" for k, v in RUN.items()))
+    proc = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == -signal.SIGKILL, proc.stderr
+    assert read_checkpoint(path).time == 0.25  # the first checkpoint, complete; the second never replaced it
+    assert [p.name for p in tmp_path.iterdir() if p.name.endswith(".tmp")]  # the killed writer's temporary
+    got = scene.run(**RUN, integrator="fast", keep_state=True,
+                    checkpoint=Checkpointing(tmp_path / "next.h5", restart=path))
+    assert_same_run(got, reference("fast"))
+
+
+def test_cli_sigterm_writes_a_checkpoint_exits_75_and_restart_finishes(tmp_path):
+    path, out = tmp_path / "ck.h5", tmp_path / "out.json"
+    args = ["--n", "300", "--t-end", "2", "--outputs", "2"]
+    proc = subprocess.Popen([sys.executable, "-m", "bridge", "run", "explosion", *args, "--checkpoint", str(path)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+    line = proc.stderr.readline()  # printed once the signal handlers are in place
+    assert "running from t = 0" in line, line
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 75, err
+    assert "stopped on SIGTERM" in err and str(path) in err
+    t_stop = read_checkpoint(path).time
+    assert 0 < t_stop < 2 and (t_stop * 16).is_integer()  # an era end (dt_max = 1/16): synchronised
+    done = subprocess.run([sys.executable, "-m", "bridge", "run", "explosion", "--restart", str(path),
+                           "--json", str(out)], capture_output=True, text=True, timeout=60, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    import json
+
+    got = json.loads(out.read_text())[0]
+    ref = reference("fast", t_end=2.0)
+    assert got["table2"] == ref["table2"]
+    assert [h["dE/E"] for h in got["history"]] == [h["dE/E"] for h in ref["history"]]
+
+
+# ---------------------------------------------------------------- failing safely
+def test_a_failed_step_names_particle_quantity_time_and_last_checkpoint(tmp_path):
+    path = tmp_path / "ck.h5"
+    system, gas, _ = scene.build("explosion", 300, "fast")
+    written = {}
+
+    def poison(line):  # right after the checkpoint at t = 0.25: a particle's du/dt sends its u below 0
+        if "checkpoint at" in line:
+            written["digest"] = digest(path)
+            gas._dudt[5] = -1e6
+
+    from bridge.runner import drive
+
+    with pytest.raises(RunFailed) as exc:
+        drive(system, "explosion", [0.5, 1.0], args={"n": 300},
+              checkpoint=Checkpointing(path, every=parse_every("sim:0.25"), log=poison))
+    msg = str(exc.value)
+    assert "particle 5" in msg and "u = " in msg and "t = 0.25" in msg and str(path) in msg, msg
+    assert exc.value.checkpoint == path and exc.value.time == 0.25
+    assert digest(path) == written["digest"]  # nothing written after the failure
+    assert read_checkpoint(path).time == 0.25
+
+
+# ---------------------------------------------------------------- bad checkpoints
+def snapshot_of(system, gas):
+    return [gas.particles.raw(f).copy() for f in FIELDS] + [system.level.copy(), system.time]
+
+
+def assert_unchanged(before, system, gas):
+    for a, b in zip(before, snapshot_of(system, gas)):
+        assert np.array_equal(a, b)
+
+
+def test_truncated_file_is_refused(half, tmp_path):
+    cut = tmp_path / "cut.h5"
+    data = half.read_bytes()
+    cut.write_bytes(data[: len(data) // 2])
+    with pytest.raises(SnapshotError, match="cut.h5.*truncated or corrupt"):
+        read_checkpoint(cut)
+    system, gas, _ = scene.build("explosion", 300, "fast")
+    before = snapshot_of(system, gas)
+    with pytest.raises(SnapshotError):
+        scene.run(**RUN, integrator="fast", checkpoint=Checkpointing(tmp_path / "x.h5", restart=cut))
+    with pytest.raises(SnapshotError):
+        restore(system, cut)
+    assert_unchanged(before, system, gas)
+
+
+def test_changed_bytes_fail_the_checksum(half):
+    with h5py.File(half, "r+") as f:
+        f["state/systems/0/_u0"][3] += 1.0
+    with pytest.raises(SnapshotError, match="checksum"):
+        read_checkpoint(half)
+
+
+def test_other_layout_version_is_refused(half):
+    with h5py.File(half, "r+") as f:
+        f.attrs["layout_version"] = 2
+    with pytest.raises(SnapshotError, match="half.h5.*layout version 2.*reads layout version 1"):
+        read_checkpoint(half)
+
+
+def test_wrong_scene_or_structure_is_refused_and_changes_nothing(half, tmp_path):
+    with pytest.raises(SnapshotError, match="scene 'explosion', not 'evrard'"):
+        scene.run("evrard", n=300, t_end=1.0, outputs=2, checkpoint=Checkpointing(tmp_path / "x.h5", restart=half))
+    with pytest.raises(SnapshotError, match=r"written with \{'n': 300\}, this run has \{'n': 400\}"):
+        scene.run(**{**RUN, "n": 400}, checkpoint=Checkpointing(tmp_path / "x.h5", restart=half))
+    # the same coupler around another gravity code: refused at the place that differs
+    gas = scene.build("explosion", 300, "fast")[1]
+    from bridge.fast import FAST
+
+    other = FAST(DirectGravity(epsilon=0.02), [gas], dt_max=1 / 16)
+    before = snapshot_of(other, gas)
+    with pytest.raises(SnapshotError, match="/state/gravity: a TreeGravity in the checkpoint, a DirectGravity"):
+        restore(other, half)
+    assert_unchanged(before, other, gas)
+    with pytest.raises(SnapshotError, match="holds a bridge.fast:FAST run, not a bridge.bridge:Bridge"):
+        restore(Bridge(timestep=0.1), half)
+
+
+def test_uncapturable_state_is_refused_before_any_file_is_touched(tmp_path):
+    a, b = DirectGravity(epsilon=0.05, timestep=0.01), ReboundGravity(integrator="leapfrog", timestep=0.01)
+    p = plummer(8, seed=1)
+    a.particles.add_particles(p[:4])
+    b.particles.add_particles(p[4:])
+    br = Bridge(timestep=0.01)
+    br.add_system(a, (b,))
+    br.add_system(b, (a,))
+    with pytest.raises(SnapshotError, match=r"/state/_members/0/partners/0/sim, a rebound.simulation.Simulation"):
+        write_checkpoint(tmp_path / "r.h5", br)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_checkpoint_every_syntax():
+    assert parse_every("30s").value == 30 and parse_every("10m").value == 600 and parse_every("1h").value == 3600
+    assert parse_every("sim:0.5") == parse_every(" sim:5e-1 ") and parse_every("sim:0.5").kind == "sim"
+    for bad in ("", "10", "5x", "sim:", "sim:-1", "0s", "sim:inf"):
+        with pytest.raises(ParameterError, match="--checkpoint-every"):
+            parse_every(bad)
