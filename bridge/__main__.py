@@ -125,7 +125,7 @@ def _fast_command(args, parser) -> int:
 
         _run_fast(args.scene, args.n, args.t_end, 5 if args.outputs is None else args.outputs,
                   args.integrator or "fast", args.json, checkpoints)
-    except ParameterError as exc:
+    except (ParameterError, SnapshotError) as exc:
         parser.error(str(exc))
     except Interrupted as exc:
         _log(str(exc))

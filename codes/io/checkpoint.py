@@ -322,9 +322,13 @@ def _get_items(g: h5py.Group) -> dict:
     return {k: _get(g, k, types) for k in json.loads(g.attrs["__keys__"])}
 
 
-def _digest(state: h5py.Group) -> str:
-    """SHA-256 over every name, attribute and dataset byte below ``state`` (links by their target)."""
+def _digest(f: h5py.File) -> str:
+    """SHA-256 over the file's attributes (but ``digest``), ``/meta`` and every name, attribute,
+    link and dataset byte below ``/state``."""
     h = hashlib.sha256()
+    for k in sorted(set(f.attrs) - {"digest"}):
+        h.update(k.encode() + b"\0" + str(f.attrs[k]).encode() + b"\0")
+    h.update(f["meta"][()])
 
     def feed(name: str, obj) -> None:
         h.update(name.encode() + b"\0")
@@ -341,8 +345,8 @@ def _digest(state: h5py.Group) -> str:
             a = obj[()]
             h.update(str(a.shape).encode() + a.dtype.str.encode() + np.ascontiguousarray(a).tobytes())
 
-    feed("", state)
-    state.visititems(feed)
+    feed("", f["state"])
+    f["state"].visititems(feed)
     return h.hexdigest()
 
 
@@ -392,9 +396,9 @@ def write_checkpoint(path, root, *, meta: dict | None = None) -> Path:
         f.attrs["root_class"] = f"{type(root).__module__}:{type(root).__qualname__}"
         f.attrs["time"] = float(root.time)
         f.attrs["next_particle_id"] = int(_next_key[0])
-        f.attrs["meta"] = meta_json
+        f.create_dataset("meta", data=np.frombuffer(meta_json.encode(), dtype=np.uint8))  # JSON, UTF-8
         _put(f, "state", state, {})
-        f.attrs["digest"] = _digest(f["state"])
+        f.attrs["digest"] = _digest(f)
     return path
 
 
@@ -421,13 +425,13 @@ def read_checkpoint(path) -> Checkpoint:
                     f"{where}: layout version {version}, written by fastbridge {f.attrs.get('code_version')}; "
                     f"this fastbridge ({_code_version()}) reads layout version {LAYOUT_VERSION}: restart it with the "
                     "version that wrote it, or start the run again from its initial conditions")
-            if "digest" not in f.attrs or _digest(f["state"]) != f.attrs["digest"]:
+            if "digest" not in f.attrs or _digest(f) != f.attrs["digest"]:
                 raise SnapshotError(f"{where}: the data do not match the stored checksum (corrupt or incomplete "
                                     "file); use an earlier checkpoint or start the run again")
             state = _get(f, "state", {})
-            ck = Checkpoint(path, float(f.attrs["time"]), str(f.attrs["root_class"]), json.loads(f.attrs["meta"]),
-                            str(f.attrs["code_version"]), str(f.attrs["created_utc"]),
-                            int(f.attrs["next_particle_id"]), state)
+            ck = Checkpoint(path, float(f.attrs["time"]), str(f.attrs["root_class"]),
+                            json.loads(f["meta"][()].tobytes()), str(f.attrs["code_version"]),
+                            str(f.attrs["created_utc"]), int(f.attrs["next_particle_id"]), state)
     except SnapshotError:
         raise
     except (AttributeError, ImportError) as exc:
