@@ -83,7 +83,8 @@ def _run_fast(scene_name, n, t_end, outputs, integrator, json_file, checkpoints=
 
 def _restart_fast(args, parser) -> None:
     """``run SCENE --restart FILE``: the run stored in FILE, to its t_end or to --t-end."""
-    from .scenes import evrard as scene
+    from .scenes import SCENES
+    from .scenes.tables import tables
 
     try:
         name, stored = restart_arguments(args.restart)
@@ -101,8 +102,8 @@ def _restart_fast(args, parser) -> None:
         stored["t_end"] = args.t_end
     every = None if args.checkpoint_every is None else parse_every(args.checkpoint_every)
     ck = Checkpointing(Path(args.checkpoint or args.restart), every=every, restart=Path(args.restart), log=_log)
-    result = scene.run(**stored, progress=_progress, checkpoint=ck)
-    print(scene.tables([result]))
+    result = SCENES[name].run(**stored, progress=_progress, checkpoint=ck)
+    print(tables([result]))
     if args.json:
         with open(args.json, "w") as f:
             json.dump([result], f, indent=1)

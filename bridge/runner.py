@@ -35,6 +35,7 @@ import json
 import math
 import re
 import signal
+import threading
 import time as _time
 from dataclasses import dataclass
 from pathlib import Path
@@ -124,11 +125,14 @@ class _SecondSignal(Exception):
 
 
 class _Signals:
-    """SIGTERM/SIGINT: the first asks for a checkpoint at the next era end, the second stops at once."""
+    """SIGTERM/SIGINT: the first asks for a checkpoint at the next era end, the second stops at once.
+
+    Python runs signal handlers in the main thread only: elsewhere the run keeps the process's handlers."""
 
     def __enter__(self):
         self.received = None
-        self._old = {s: signal.signal(s, self._handle) for s in (signal.SIGTERM, signal.SIGINT)}
+        main = threading.current_thread() is threading.main_thread()
+        self._old = {s: signal.signal(s, self._handle) for s in (signal.SIGTERM, signal.SIGINT)} if main else {}
         return self
 
     def _handle(self, signum, frame):

@@ -97,6 +97,17 @@ def test_evolve_split_at_era_ends_is_the_one_call_result():
         assert np.array_equal(gas.particles.raw(f), ref["state"][f]), f
 
 
+def test_checkpoints_at_every_era_end_change_no_bit(tmp_path):
+    """A wall-clock interval shorter than an era: a checkpoint at each of the 16 era ends, same run."""
+    lines = []
+    got = scene.run(**RUN, integrator="fast", keep_state=True,
+                    checkpoint=Checkpointing(tmp_path / "ck.h5", every=parse_every("1e-6s"), log=lines.append))
+    assert_same_run(got, reference("fast"))
+    written = [line for line in lines if "checkpoint at" in line]
+    assert len(written) == 16 and "t = 1 (every 1e-06 s of wall time)" in written[-1]
+    assert read_checkpoint(tmp_path / "ck.h5").time == 1.0
+
+
 def test_classic_bridge_restart_is_bit_identical(tmp_path):
     def bridged():
         p = plummer(64, seed=3)
