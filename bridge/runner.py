@@ -214,7 +214,8 @@ def drive(system, scene: str, times, *, args: dict, progress=lambda *a: None,
                     if mark is not None and system.time >= mark - 1e-9 * step:
                         written = write(f"every sim:{every.value:g}"), system.time
                         mark = (math.floor(system.time / every.value + 1e-9) + 1) * every.value
-                    elif every is not None and every.kind == "wall" and _time.perf_counter() - last_write >= every.value:
+                    elif every is not None and every.kind == "wall" and \
+                            _time.perf_counter() - last_write >= every.value:
                         written = write(f"every {every.value:g} s of wall time"), system.time
                         last_write = _time.perf_counter()
         except _SecondSignal as exc:  # from anywhere in the loop, a checkpoint write included

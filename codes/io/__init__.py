@@ -14,5 +14,5 @@ from .gadget_hdf5 import (
     write_snapshot,
 )
 
-__all__ = ["FILE_UNITS", "LAYOUT_VERSION", "PARTICLE_TYPES", "Checkpoint", "Snapshot", "read_checkpoint", "read_snapshot",
-           "restore", "write_checkpoint", "write_snapshot"]
+__all__ = ["FILE_UNITS", "LAYOUT_VERSION", "PARTICLE_TYPES", "Checkpoint", "Snapshot", "read_checkpoint",
+           "read_snapshot", "restore", "write_checkpoint", "write_snapshot"]

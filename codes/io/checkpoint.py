@@ -475,6 +475,8 @@ class _Apply:
                              "restart with the scene, arguments and fastbridge version that wrote it")
 
     def value(self, node, current, path: str):
+        if isinstance(current, NBodyUnits) and not isinstance(node, _Conv):
+            raise self.mismatch(path, "no converter in the checkpoint, one rebuilt")
         if isinstance(node, _Scalar):
             return node.value
         if isinstance(node, _Link):
@@ -490,12 +492,14 @@ class _Apply:
 
     def _value(self, node, current, path: str):
         if isinstance(node, _Array):
-            if self.dry or not node.value.flags.writeable:
-                return current if self.dry else node.value
-            return np.array(node.value, order="K", copy=True)  # the checkpoint may be restored again
+            if self.dry:
+                return current
+            a = np.array(node.value, order="K", copy=True)  # a copy: the checkpoint may be restored again
+            a.flags.writeable = node.value.flags.writeable
+            return a
         if isinstance(node, _Conv):
-            got = None if current is None else (current.mass_si, current.length_si, current.time_si)
-            if not isinstance(current, NBodyUnits) or got != node.value:
+            got = (current.mass_si, current.length_si, current.time_si) if isinstance(current, NBodyUnits) else None
+            if got != node.value:
                 raise self.mismatch(path, f"converter (mass, length, time in SI) {node.value} in the checkpoint, "
                                     f"{got} rebuilt")
             return current
@@ -513,6 +517,7 @@ class _Apply:
             return gen
         if isinstance(node, _Seq):
             cur = current if type(current).__name__ == node.kind else []
+            self._no_extra_codes(path, [(str(i), v) for i, v in enumerate(cur[len(node.items):], len(node.items))])
             items = [self.value(v, cur[i] if i < len(cur) else None, f"{path}/{i}") for i, v in enumerate(node.items)]
             if self.dry:
                 return current
@@ -524,6 +529,7 @@ class _Apply:
             return items
         if isinstance(node, _Map):
             cur = current if type(current) is dict else {}
+            self._no_extra_codes(path, [(k, v) for k, v in cur.items() if k not in node.items])
             items = {k: self.value(v, cur.get(k), f"{path}/{k}") for k, v in node.items.items()}
             if self.dry:
                 return current
@@ -533,6 +539,13 @@ class _Apply:
                 return current
             return items
         return self._object(node, current, path)
+
+    def _no_extra_codes(self, path: str, extra) -> None:
+        """A rebuilt container may not hold codes, particle sets or parameters the checkpoint lacks."""
+        for k, v in extra:
+            if isinstance(v, _STRUCTURAL):
+                raise self.mismatch(f"{path}/{k}", f"the rebuilt scene has a {type(v).__qualname__} here, "
+                                    "the checkpoint nothing")
 
     def _object(self, node: _Obj, current, path: str):
         cls = node.cls

@@ -7,7 +7,7 @@ bit for bit on the same machine and thread count, so no tolerance applies.
 from __future__ import annotations
 
 import hashlib
-import os
+import json
 import signal
 import subprocess
 import sys
@@ -18,10 +18,12 @@ import numpy as np
 import pytest
 
 from bridge import Bridge
-from bridge.runner import Checkpointing, Interrupted, RunFailed, parse_every
+from bridge.fast import FAST
+from bridge.runner import Checkpointing, Interrupted, RunFailed, drive, parse_every
 from bridge.scenes import evrard as scene
+from codes.collisionless import Collisionless
 from codes.errors import ParameterError, SnapshotError
-from codes.gravity import DirectGravity, ReboundGravity
+from codes.gravity import DirectGravity, ReboundGravity, TreeGravity
 from codes.ic import plummer
 from codes.io.checkpoint import read_checkpoint, restore, write_checkpoint
 
@@ -210,8 +212,6 @@ def test_cli_sigterm_writes_a_checkpoint_exits_75_and_restart_finishes(tmp_path)
     done = subprocess.run([sys.executable, "-m", "bridge", "run", "explosion", "--restart", str(path),
                            "--json", str(out)], capture_output=True, text=True, timeout=60, cwd=tmp_path)
     assert done.returncode == 0, done.stderr
-    import json
-
     got = json.loads(out.read_text())[0]
     ref = reference("fast", t_end=2.0)
     assert got["table2"] == ref["table2"]
@@ -228,8 +228,6 @@ def test_a_failed_step_names_particle_quantity_time_and_last_checkpoint(tmp_path
         if "checkpoint at" in line:
             written["digest"] = digest(path)
             gas._dudt[5] = -1e6
-
-    from bridge.runner import drive
 
     with pytest.raises(RunFailed) as exc:
         drive(system, "explosion", [0.5, 1.0], args={"n": 300},
@@ -285,15 +283,19 @@ def test_wrong_scene_or_structure_is_refused_and_changes_nothing(half, tmp_path)
         scene.run("evrard", n=300, t_end=1.0, outputs=2, checkpoint=Checkpointing(tmp_path / "x.h5", restart=half))
     with pytest.raises(SnapshotError, match=r"written with \{'n': 300\}, this run has \{'n': 400\}"):
         scene.run(**{**RUN, "n": 400}, checkpoint=Checkpointing(tmp_path / "x.h5", restart=half))
-    # the same coupler around another gravity code: refused at the place that differs
+    # the same coupler around another gravity code, or with one more system: refused at the place that differs
     gas = scene.build("explosion", 300, "fast")[1]
-    from bridge.fast import FAST
-
     other = FAST(DirectGravity(epsilon=0.02), [gas], dt_max=1 / 16)
     before = snapshot_of(other, gas)
     with pytest.raises(SnapshotError, match="/state/gravity: a TreeGravity in the checkpoint, a DirectGravity"):
         restore(other, half)
     assert_unchanged(before, other, gas)
+    gas = scene.build("explosion", 300, "fast")[1]
+    dm = Collisionless()
+    dm.particles.add_particles(plummer(16, seed=2))
+    more = FAST(TreeGravity(epsilon=0.02, theta=0.5), [gas, dm], dt_max=1 / 16)
+    with pytest.raises(SnapshotError, match="/state/systems/1: the rebuilt scene has a Collisionless here"):
+        restore(more, half)
     with pytest.raises(SnapshotError, match="holds a bridge.fast:FAST run, not a bridge.bridge:Bridge"):
         restore(Bridge(timestep=0.1), half)
 
