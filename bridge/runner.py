@@ -111,12 +111,21 @@ class Interrupted(CodeError, RuntimeError):
         self.checkpoint, self.time = checkpoint, time
 
 
+_DRIVER_META = ("scene", "args", "e0", "history", "wall")
+
+
+def _driver_meta(c) -> dict:
+    """The driver's part of a checkpoint's meta; refused where a script wrote the checkpoint."""
+    if not all(k in c.meta for k in _DRIVER_META):
+        raise SnapshotError(f"{c.path}: the checkpoint was not written by bridge.runner (its meta lacks "
+                            f"{[k for k in _DRIVER_META if k not in c.meta]}); restore it with "
+                            "codes.io.checkpoint.restore into the coupler its script builds")
+    return c.meta
+
+
 def restart_arguments(path) -> tuple[str, dict]:
     """The scene and the ``run`` arguments stored in a checkpoint (read and verified in full)."""
-    meta = read_checkpoint(path).meta
-    if "scene" not in meta or "args" not in meta:
-        raise SnapshotError(f"{path}: the checkpoint was not written by bridge.runner (no scene and arguments); "
-                            "restore it with codes.io.checkpoint.restore into the coupler its script builds")
+    meta = _driver_meta(read_checkpoint(path))
     return meta["scene"], dict(meta["args"])
 
 
@@ -162,9 +171,11 @@ def drive(system, scene: str, times, *, args: dict, progress=lambda *a: None,
     except (TypeError, ValueError) as exc:
         raise ParameterError(f"{scene}: the run arguments must be JSON values (numbers, str, lists) for "
                              f"checkpoints, got {args!r} ({exc})") from None
+    if ck is not None and not ck.path.parent.is_dir():
+        raise SnapshotError(f"{scene}: checkpoint directory {ck.path.parent} does not exist; create it first")
     restarted = ck is not None and ck.restart is not None
     # written: (path, model time) of the last good checkpoint
-    e0, history, wall0, written = _restart(system, scene, meta["args"], ck) if restarted else (
+    e0, history, wall0, written = _restart(system, scene, meta["args"], ck, max(times)) if restarted else (
         system.energy(), [], 0.0, None)
     meta["e0"] = e0
     step = system.dt_max
@@ -231,20 +242,23 @@ def _last(written) -> str:
     return "none written" if written is None else f"{written[0]} at t = {written[1]:.9g} (left as it was)"
 
 
-def _restart(system, scene: str, args: dict, ck: Checkpointing):
+def _restart(system, scene: str, args: dict, ck: Checkpointing, t_last: float):
     """Restore ``ck.restart`` into ``system``: its initial energy, history, wall time and model time."""
     c = read_checkpoint(ck.restart)
-    meta = c.meta
-    if meta.get("scene") != scene:
-        raise SnapshotError(f"{ck.restart}: a checkpoint of scene {meta.get('scene')!r}, not {scene!r}; restart it "
-                            f"with `python -m bridge run {meta.get('scene')} --restart {ck.restart}`")
-    stored = {k: v for k, v in meta.get("args", {}).items() if k != "t_end"}
+    meta = _driver_meta(c)
+    if meta["scene"] != scene:
+        raise SnapshotError(f"{ck.restart}: a checkpoint of scene {meta['scene']!r}, not {scene!r}; restart it "
+                            f"with `python -m bridge run {meta['scene']} --restart {ck.restart}`")
+    stored = {k: v for k, v in meta["args"].items() if k != "t_end"}
     asked = {k: v for k, v in args.items() if k != "t_end"}  # both JSON round-tripped
     if stored != asked:
         diff = sorted(k for k in set(stored) | set(asked) if stored.get(k) != asked.get(k))
         raise SnapshotError(f"{ck.restart}: written with {({k: stored.get(k) for k in diff})}, this run has "
                             f"{({k: asked.get(k) for k in diff})}; restart with the checkpoint's arguments "
                             "(only t_end may change)")
+    if t_last < c.time:
+        raise ParameterError(f"{scene}: the last output time {t_last} is before the checkpoint's t = {c.time}; "
+                             "give a later --t-end (or none: the stored one)")
     restore(system, c)
     ck.log(f"{scene}: restarted from {ck.restart} at t = {c.time:.6g}")
     return meta["e0"], list(meta["history"]), float(meta["wall"]), (Path(ck.restart), c.time)
