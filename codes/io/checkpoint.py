@@ -97,6 +97,11 @@ class _Obj:
 
 
 @dataclass
+class _Plain:
+    value: object  # a list, tuple or dict of only None, bool, int, float, str and such containers
+
+
+@dataclass
 class _Slice:
     start: object
     stop: object
@@ -115,17 +120,45 @@ class _Conv:
 
 
 _SCALARS = (type(None), bool, int, float, str)
+_CONTAINERS = (list, tuple, dict)
+
+
+def _plain_encode(v):
+    """JSON of plain data, containers tagged (tuple: {"t": [...]}, dict: {"d": {...}}); floats by repr, exact."""
+    if type(v) is list:
+        return [_plain_encode(x) for x in v]
+    if type(v) is tuple:
+        return {"t": [_plain_encode(x) for x in v]}
+    if type(v) is dict:
+        return {"d": {k: _plain_encode(x) for k, x in v.items()}}
+    return v
+
+
+def _plain_decode(v):
+    if isinstance(v, list):
+        return [_plain_decode(x) for x in v]
+    if isinstance(v, dict):
+        return tuple(_plain_decode(x) for x in v["t"]) if "t" in v else {k: _plain_decode(x) for k, x in v["d"].items()}
+    return v
 
 
 def _own_class(cls: type) -> bool:
     return cls.__module__.split(".")[0] in _OWN_PACKAGES
 
 
+class _Replan(Exception):
+    """A container captured inside plain data is met again: capture again, without it in plain data."""
+
+    def __init__(self, ident: int):
+        self.ident = ident
+
+
 class _Capture:
     """Walk the object graph from a root into nodes; refuse what cannot be captured, naming where."""
 
-    def __init__(self, where: str):
+    def __init__(self, where: str, no_plain: set):
         self.where = where
+        self.no_plain = no_plain  # ids of containers met again after capture inside plain data
         self.seen: dict[int, str] = {}  # id of a captured mutable -> its path
         self.memory: dict[tuple, str] = {}  # (address, shape, strides, dtype) of an array -> its path
         self.arrays: list[tuple[str, np.ndarray]] = []
@@ -136,9 +169,15 @@ class _Capture:
         if isinstance(value, NBodyUnits):
             return _Conv((value.mass_si, value.length_si, value.time_si))
         if id(value) in self.seen:
+            if self.seen[id(value)] is None:  # inside earlier plain data, where no link can point
+                raise _Replan(id(value))
             return _Link(self.seen[id(value)])
         if isinstance(value, np.ndarray):
             return self._array(value, path)
+        if type(value) in _CONTAINERS and self._plain(value, set()):
+            # one JSON dataset instead of a group per item (e.g. a feedback code's list of events)
+            self._register_inner(value, path)
+            return _Plain(value)
         self.seen[id(value)] = path
         if isinstance(value, (list, tuple)):
             return _Seq(type(value).__name__, [self.node(v, f"{path}/{i}") for i, v in enumerate(value)])
@@ -171,6 +210,25 @@ class _Capture:
             "str, lists, tuples, dicts, numpy Generators and fastbridge objects are captured (an opaque handle "
             "such as a rebound.Simulation is not); use a code whose state is all arrays (DirectGravity, "
             "TreeGravity) or teach codes/io/checkpoint.py to capture it")
+
+    def _plain(self, v, inside: set) -> bool:
+        """Plain data whose containers appear once in it and nowhere captured before (JSON keeps no links)."""
+        t = type(v)
+        if t in _SCALARS:
+            return True
+        if t not in _CONTAINERS or id(v) in self.seen or id(v) in inside or id(v) in self.no_plain:
+            return False
+        inside.add(id(v))
+        if t is dict:
+            return all(type(k) is str for k in v) and all(self._plain(x, inside) for x in v.values())
+        return all(self._plain(x, inside) for x in v)
+
+    def _register_inner(self, v, path: str) -> None:
+        """Mark the containers inside a plain blob: met again elsewhere, they are refused."""
+        self.seen[id(v)] = path
+        for x in (v.values() if type(v) is dict else v):
+            if type(x) in _CONTAINERS:
+                self._register_inner(x, None)
 
     def _array(self, a: np.ndarray, path: str):
         if a.dtype.kind not in "biuf" or a.dtype.byteorder not in "=|":
@@ -236,6 +294,11 @@ def _put(group: h5py.Group, name: str, node, types: dict) -> None:
     if isinstance(node, _Link):
         group[name] = h5py.SoftLink(node.target)
         return
+    if isinstance(node, _Plain):
+        text = json.dumps(_plain_encode(node.value))  # NaN and inf as JSON's NaN, Infinity
+        ds = group.create_dataset(name, data=np.frombuffer(text.encode(), dtype=np.uint8))
+        ds.attrs["__kind__"] = "plain"
+        return
     if isinstance(node, _Array):
         a = node.value
         ds = group.create_dataset(name, data=np.ascontiguousarray(a))
@@ -295,6 +358,8 @@ def _get(group: h5py.Group, name: str, types: dict):
         return _Link(link.path)
     obj = group[name]
     kind = obj.attrs["__kind__"]
+    if kind == "plain":
+        return _Plain(_plain_decode(json.loads(obj[()].tobytes())))
     if isinstance(obj, h5py.Dataset):
         a = obj[()]
         a = np.asfortranarray(a) if obj.attrs["__order__"] == "F" else np.ascontiguousarray(a)
@@ -385,8 +450,14 @@ def write_checkpoint(path, root, *, meta: dict | None = None) -> Path:
         meta_json = json.dumps({} if meta is None else meta, allow_nan=False)
     except (TypeError, ValueError) as exc:
         raise SnapshotError(f"{where}: meta must be a JSON-serialisable dict of finite values ({exc})") from None
-    cap = _Capture(where)
-    state = cap.node(root, "/state")
+    no_plain: set[int] = set()
+    while True:  # each pass takes one more shared container out of plain data; no object changes meanwhile
+        cap = _Capture(where, no_plain)
+        try:
+            state = cap.node(root, "/state")
+            break
+        except _Replan as again:
+            no_plain.add(again.ident)
     cap.check_overlaps()
     with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
         f.attrs["format"] = FORMAT
@@ -505,6 +576,21 @@ class _Apply:
             return current
         if isinstance(node, _Slice):
             return slice(node.start, node.stop, node.step)
+        if isinstance(node, _Plain):
+            value = _plain_decode(_plain_encode(node.value))  # a fresh copy: the checkpoint may be restored again
+            if self.dry:  # the rebuilt value is replaced: it may not hold codes
+                inner = current.items() if type(current) is dict else enumerate(current) \
+                    if type(current) in (list, tuple) else ()
+                self._no_extra_codes(path, [(str(k), v) for k, v in inner])
+                return current
+            if type(current) is type(value) is list:
+                current[:] = value
+                return current
+            if type(current) is type(value) is dict:
+                current.clear()
+                current.update(value)
+                return current
+            return value
         if isinstance(node, _Gen):
             bg = getattr(np.random, node.bit_generator, None)
             if not (isinstance(bg, type) and issubclass(bg, np.random.BitGenerator)):
@@ -560,8 +646,10 @@ class _Apply:
             if lacking:
                 raise self.mismatch(path, f"the rebuilt {cls.__qualname__} has {lacking}, which the checkpoint "
                                     "lacks (written by another version of the code)")
-            if isinstance(current, Parameters) and set(node.items["_values"].items) != set(current._values):
-                raise self.mismatch(path, f"parameters {sorted(node.items['_values'].items)} in the checkpoint, "
+            saved = node.items["_values"] if isinstance(current, Parameters) else None
+            names = None if saved is None else set(saved.value if isinstance(saved, _Plain) else saved.items)
+            if names is not None and names != set(current._values):
+                raise self.mismatch(path, f"parameters {sorted(names)} in the checkpoint, "
                                     f"{sorted(current._values)} rebuilt")
         obj = current if (same or self.dry) else cls.__new__(cls)
         self.done[path] = obj  # links inside point back to it

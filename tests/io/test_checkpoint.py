@@ -142,19 +142,29 @@ def test_new_attributes_ledgers_and_generators_are_captured(tmp_path):
         system, gas, _ = scene.build("explosion", 300, "fast")
         gas.radiated_energy = 0.0
         gas.parameters._values["feedback"] = np.random.default_rng(7)
+        gas.events = []
         return system, gas
 
     system, gas = built()
     system.evolve(0.25)
     gas.radiated_energy = 0.125
+    # plain data (one JSON dataset) keeps types and bits; a container held twice stays one object
+    events = [(0.1, 3, True, None, "sn", float("inf"), -0.0, 2**70), {"r": [1 / 3]}]
+    gas.events.extend(events)
+    shared = [1.0]
+    gas.twice = [shared, shared]
+    gas.inner = [[2.0]]
+    gas.again = gas.inner[0]  # met after the list that holds it
     gen = gas.parameters.feedback
     gen.random(5)
     write_checkpoint(tmp_path / "g.h5", system)
     expected = gen.random(3)
     again, gas2 = built()
-    held = gas2.parameters.feedback
+    held, held_events = gas2.parameters.feedback, gas2.events
     restore(again, tmp_path / "g.h5")
     assert gas2.radiated_energy == 0.125
+    assert gas2.events is held_events and gas2.events == events and type(gas2.events[0]) is tuple and str(gas2.events[0][6]) == "-0.0"
+    assert gas2.twice[0] is gas2.twice[1] and gas2.again is gas2.inner[0]
     assert gas2.parameters.feedback is held  # restored in place: whoever holds the Generator sees it
     assert np.array_equal(held.random(3), expected)
 
