@@ -63,11 +63,13 @@ class Every:
 
 def parse_every(text: str) -> Every:
     """``30s``, ``10m``, ``1.5h``: wall-clock intervals; ``sim:0.5``: every 0.5 of model time (code units)."""
-    m = re.fullmatch(r"\s*(?:(sim):([0-9.eE+-]+)|([0-9.eE+-]+)([smh]))\s*", text)
-    try:
-        every = Every("sim", float(m[2])) if m and m[1] else Every("wall", float(m[3]) * _WALL_UNITS[m[4]])
-    except (TypeError, ValueError):
-        every = None
+    m = re.fullmatch(r"\s*(?:sim:([0-9.eE+-]+)|([0-9.eE+-]+)([smh]))\s*", text)
+    every = None
+    if m:
+        try:
+            every = Every("sim", float(m[1])) if m[1] else Every("wall", float(m[2]) * _WALL_UNITS[m[3]])
+        except ValueError:  # e.g. "1e" or "1.2.3"
+            pass
     if every is None or not (math.isfinite(every.value) and every.value > 0):
         raise ParameterError(f"--checkpoint-every {text!r}: give a wall-clock interval (30s, 10m, 1h) or a model "
                              "time interval (sim:0.5), > 0")

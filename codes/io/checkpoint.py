@@ -11,7 +11,8 @@ What the walk takes:
 * numpy arrays (datasets, bit for bit; the same array reached twice is
   stored once and linked, so shared arrays stay shared), Python and numpy
   scalars, str, None (attributes, with their exact type), lists, tuples,
-  dicts with str keys, slices;
+  dicts with str keys, slices; containers of plain data only (scalars, str,
+  None) as one exact JSON dataset;
 * objects of classes defined in ``codes`` or ``bridge`` (dataclasses
   included): their ``__dict__``; :class:`~codes.particles.Particles` its
   field arrays and size, :class:`~codes.interface.Parameters` its values
