@@ -22,7 +22,7 @@ from bridge.fast import FAST
 from bridge.runner import Checkpointing, Interrupted, RunFailed, drive, parse_every
 from bridge.scenes import evrard as scene
 from codes.collisionless import Collisionless
-from codes.errors import ParameterError, SnapshotError
+from codes.errors import ParameterError, ParticleError, SnapshotError
 from codes.gravity import DirectGravity, ReboundGravity, TreeGravity
 from codes.ic import plummer
 from codes.io.checkpoint import read_checkpoint, restore, write_checkpoint
@@ -53,11 +53,12 @@ def work(counters) -> dict:
     return {k: v for k, v in vars(counters).items() if not k.startswith("seconds")}
 
 
-def sigterm_at(t_stop: float):
-    """A progress callback that sends this process SIGTERM at the output t_stop."""
+def sigterm_at(t_stop: float, sig=signal.SIGTERM, times: int = 1):
+    """A progress callback that sends this process ``sig`` (``times`` times) at the output t_stop."""
     def progress(name, integrator, row):
         if row["t"] == t_stop:
-            signal.raise_signal(signal.SIGTERM)
+            for _ in range(times):
+                signal.raise_signal(sig)
     return progress
 
 
@@ -76,11 +77,11 @@ def half(tmp_path):
 
 
 # ---------------------------------------------------------------- restart
-@pytest.mark.parametrize("integrator", ["fast", "ind"])
-def test_restart_from_half_time_is_bit_identical(tmp_path, integrator):
+@pytest.mark.parametrize("integrator, sig", [("fast", signal.SIGTERM), ("ind", signal.SIGINT)])
+def test_restart_from_half_time_is_bit_identical(tmp_path, integrator, sig):
     path = tmp_path / "ck.h5"
-    with pytest.raises(Interrupted, match="stopped on SIGTERM at t = 0.5"):
-        scene.run(**RUN, integrator=integrator, progress=sigterm_at(0.5), checkpoint=Checkpointing(path))
+    with pytest.raises(Interrupted, match=f"stopped on {sig.name} at t = 0.5"):
+        scene.run(**RUN, integrator=integrator, progress=sigterm_at(0.5, sig), checkpoint=Checkpointing(path))
     assert read_checkpoint(path).time == 0.5
     got = scene.run(**RUN, integrator=integrator, keep_state=True,
                     checkpoint=Checkpointing(tmp_path / "next.h5", restart=path))
@@ -228,6 +229,15 @@ def test_cli_sigterm_writes_a_checkpoint_exits_75_and_restart_finishes(tmp_path)
     assert [h["dE/E"] for h in got["history"]] == [h["dE/E"] for h in ref["history"]]
 
 
+def test_a_second_signal_stops_at_once_and_names_the_last_checkpoint(tmp_path):
+    path = tmp_path / "ck.h5"
+    with pytest.raises(Interrupted, match="stopped at once on a second SIGTERM after t = 0.5; last good checkpoint: "
+                       f"{path} at t = 0.25") as exc:
+        scene.run(**RUN, integrator="fast", progress=sigterm_at(0.5, times=2),
+                  checkpoint=Checkpointing(path, every=parse_every("sim:0.25")))
+    assert exc.value.checkpoint == path and read_checkpoint(path).time == 0.25
+
+
 # ---------------------------------------------------------------- failing safely
 def test_a_failed_step_names_particle_quantity_time_and_last_checkpoint(tmp_path):
     path = tmp_path / "ck.h5"
@@ -246,6 +256,26 @@ def test_a_failed_step_names_particle_quantity_time_and_last_checkpoint(tmp_path
     assert "particle 5" in msg and "u = " in msg and "t = 0.25" in msg and str(path) in msg, msg
     assert exc.value.checkpoint == path and exc.value.time == 0.25
     assert digest(path) == written["digest"]  # nothing written after the failure
+    assert read_checkpoint(path).time == 0.25
+
+
+def test_cli_exit_code_70_on_a_failed_step(tmp_path, monkeypatch, capsys):
+    from bridge.__main__ import main
+
+    real = FAST.evolve
+
+    def evolve(self, t_end):  # a step past t = 0.25 goes bad the way SPH reports it
+        if t_end > 0.25:
+            raise ParticleError(f"sph: particle 7 went bad at t = {t_end}: u = -1.0")
+        real(self, t_end)
+
+    monkeypatch.setattr(FAST, "evolve", evolve)
+    path = tmp_path / "ck.h5"
+    rc = main(["run", "explosion", "--n", "300", "--t-end", "1", "--checkpoint", str(path),
+               "--checkpoint-every", "sim:0.25"])
+    err = capsys.readouterr().err
+    assert rc == 70
+    assert "particle 7 went bad at t = 0.3125: u = -1.0" in err and f"{path} at t = 0.25 (left as it was)" in err
     assert read_checkpoint(path).time == 0.25
 
 
