@@ -46,7 +46,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from codes.errors import ParameterError, TimeError
-from codes.hydro.timestep import aligned_level
 from codes.interface import HydroCode, System
 from codes.particles import Particles
 from codes.timeline import SNAP
@@ -90,7 +89,8 @@ class FAST:
         systems = list(systems)
         if not systems or not all(isinstance(s, System) for s in systems):
             raise ParameterError("systems must be a non-empty list of codes (HydroCode or Collisionless)")
-        convs = {None if c.converter is None else c.converter.scale_si((1, 1, 1)) for c in [gravity, *systems]}
+        convs = {None if c.converter is None else (c.converter.mass_si, c.converter.length_si, c.converter.time_si)
+                 for c in [gravity, *systems]}
         if len(convs) != 1:
             raise ParameterError("the gravity code and every system must share one converter (or all have none): "
                                  "FAST exchanges positions, masses and kicks as float64 code units")
@@ -210,11 +210,16 @@ class FAST:
             if gas.any():
                 # Not the gravity growth rule on top of the hydro code's own: the two
                 # one-level-per-aligned-tick rules, a step apart, lock a particle at its
-                # deepest level forever. The hydro code aligns its steps; a level whose
-                # steps divide `stop` keeps every step inside the era.
+                # deepest level forever. The ceiling is the criterion's own level; it
+                # governs the hydro step chosen where the current one ends (FAST assigns
+                # again there, after the hydro code has chosen), so it is fitted to start
+                # there and end by `stop`.
                 g = idx[gas]
                 want = self._desired(acc[gas], g, self._origin + now * self.tick)
-                self._set_ceilings(g, np.maximum(want, aligned_level(stop, self.max_level)))
+                nxt = now + np.left_shift(np.int64(1), self.max_level - self._hydro_levels(g))
+                inside = nxt < stop
+                want[inside] = self._fit(want[inside], nxt[inside], stop)
+                self._set_ceilings(g, want)
                 new[gas] = self._hydro_levels(g)
         else:
             kh = np.zeros(len(idx), dtype=np.int64)

@@ -7,8 +7,9 @@ t_end and its wall time:
 
 * against a reference: the same scene integrated by Ind with every accuracy
   parameter tighter than anything swept (``REFERENCE``); the error is the
-  rms particle displacement from the reference, relative to the rms radius
-  (particles matched by index: the initial conditions are identical);
+  rms displacement of the gas particles from the reference, relative to
+  their rms radius (particles matched by index: the initial conditions are
+  identical);
 * the energy error |dE/E| (with the scene's injected and radiated energy
   booked).
 
@@ -30,7 +31,7 @@ from .scenes import FAST_RUNNERS
 __all__ = ["sweep", "write", "SWEEPS", "REFERENCE", "RUNNERS", "position_error"]
 
 SWEEPS = {"step_factor": (0.2, 0.1, 0.05), "cfl": (0.4, 0.3, 0.15), "theta": (0.8, 0.5, 0.3)}
-REFERENCE = {"step_factor": 0.025, "cfl": 0.075, "theta": 0.3}
+REFERENCE = {"step_factor": 0.025, "cfl": 0.075, "theta": 0.2}
 RUNNERS = FAST_RUNNERS
 
 
@@ -68,7 +69,7 @@ def write(rows: list[dict], scene: str, out_dir: str = "docs/results", n: int = 
              f"`python -m bridge report {scene} --n {n} --t-end {t_end}` ({os.cpu_count()} CPUs, "
              f"{platform.machine()}): errors at t_end against wall time, one parameter varied at a time "
              f"around the scene's defaults. Reference: Ind with {ref}; 'error' is the rms particle "
-             "displacement from it relative to the rms radius.", "",
+             "displacement of the gas from it relative to its rms radius.", "",
              "| integrator | parameter | value | error vs reference | abs(dE/E) | wall s | N_int,grav |",
              "|---|---|---|---|---|---|---|"]
     lines += [f"| {r['integrator']} | {r['parameter']} | {r['value']} | {r['error']:.2e} | {r['dE/E']:.2e} | "

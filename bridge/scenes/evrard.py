@@ -11,8 +11,6 @@ the energy error against time and the paper's Tables 1 (wall time) and 2
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 
 from codes.gravity import TreeGravity
@@ -20,6 +18,7 @@ from codes.hydro import SPH
 from codes.ic import evrard
 
 from ..fast import FAST
+from ..runner import drive
 from .output import write_output
 from .tables import tables
 
@@ -50,32 +49,29 @@ def build(name: str = "evrard", n: int = 5000, integrator: str = "fast", cfl: fl
 
 
 def run(name: str = "evrard", n: int | None = None, t_end: float | None = None, outputs: int = 6,
-        integrator: str = "fast", keep_state: bool = False, progress=lambda *a: None, snapshots: str | None = None,
-        **kw) -> dict:
+        integrator: str = "fast", keep_state: bool = False, progress=lambda *a: None, checkpoint=None,
+        snapshots: str | None = None, **kw) -> dict:
     """Evolve the scene; the energy history, Tables 1-2 and the parameters.
 
-    ``keep_state``: also return the final gas positions (``result["state"]``,
-    for comparison with a reference run; not JSON-serialisable).
-    ``progress(scene, integrator, row)`` is called after each output (the CLI
-    prints it on a TTY). ``snapshots``: a directory for GADGET-layout HDF5
-    snapshots at t = 0 and every output (codes.io)."""
+    ``keep_state``: also return the final gas state (``result["state"]``:
+    position, velocity, u, h, rho, for comparison with a reference run; not
+    JSON-serialisable). ``progress(scene, integrator, row)`` is called after
+    each output (the CLI prints it on a TTY). ``checkpoint``: a
+    :class:`bridge.runner.Checkpointing` (checkpoints, restart; docs/checkpoints.md).
+    ``snapshots``: a directory for GADGET-layout HDF5 snapshots at the start
+    and every output (codes.io)."""
     d = DEFAULTS[name]
     n = d["n"] if n is None else n
     t_end = d["t_end"] if t_end is None else t_end
     system, gas, gravity = build(name, n, integrator, **kw)
-    e0 = system.energy()
     grid = system.dt_max
     times = np.unique(np.maximum(np.round(np.linspace(0, t_end, outputs + 1)[1:] / grid), 1) * grid)
-    history, t0 = [], time.perf_counter()
-    meta = {"scene": name, "integrator": integrator, "parameters": {"n": n, **kw}}
-    write_output(snapshots, 0, system.model_time, {0: gas.particles}, None, meta)
-    for k, t in enumerate(times):
-        system.evolve(float(t))
-        write_output(snapshots, k + 1, float(t), {0: gas.particles}, None, meta)
-        e = system.energy()
-        history.append({"t": float(t), "dE/E": (e["budget"] - e0["budget"]) / abs(e0["total"]),
-                        "wall": time.perf_counter() - t0})
-        progress(name, integrator, history[-1])
+    args = dict(name=name, n=n, t_end=t_end, outputs=outputs, integrator=integrator, **kw)
+    meta = {"scene": name, "integrator": integrator, "parameters": args}
+    if checkpoint is None or checkpoint.restart is None:
+        write_output(snapshots, 0, system.model_time, {0: gas.particles}, None, meta)
+    history = drive(system, name, times, progress=progress, checkpoint=checkpoint, args=args,
+                    output=lambda k, t: write_output(snapshots, k, t, {0: gas.particles}, None, meta))
     c, hc, tc = system.counters, gas.counters, gravity.tree_counters
     out = {
         "scene": name, "integrator": integrator, "n": len(gas.particles), "t_end": float(times[-1]),
@@ -90,7 +86,7 @@ def run(name: str = "evrard", n: int | None = None, t_end: float | None = None, 
                    "hydro steps": hc.steps, "N_int,hydro": hc.particle_steps, "tree builds": tc.builds},
     }
     if keep_state:
-        out["state"] = {"position": gas.positions.copy()}
+        out["state"] = {f: gas.particles.raw(f).copy() for f in ("position", "velocity", "u", "h", "rho")}
     return out
 
 

@@ -14,7 +14,7 @@ Msun by 2e4 K, so at a particle mass of 2.5e5 Msun (n = 6000) an event
 carries the energy of ~3300 supernovae (3.3e54 erg), and the rate (5 per
 Myr) corresponds to a star formation rate of ~1.6 Msun/yr (one supernova per
 100 Msun formed): a starburst, as in the paper's merger. Hot gas (> 1e7 K)
-then sits next to gas that cools towards the 10 K floor; the dark matter
+then sits next to gas that cools towards the 100 K floor; the dark matter
 dominates the potential, so gravity stays smooth. That is where FAST pays:
 the gravity of the hot gas is evaluated on its gravity step, not on each of
 its hydro steps.
@@ -25,8 +25,6 @@ cold (< 1e4 K) gas fractions and the span of the hydro levels.
 """
 
 from __future__ import annotations
-
-import time
 
 import astropy.units as u
 import numpy as np
@@ -39,6 +37,7 @@ from codes.hydro.feedback import SupernovaFeedback
 from codes.ic.galaxy import DEFAULT_CONVERTER, galaxy
 
 from ..fast import FAST
+from ..runner import drive
 from .output import write_output
 
 __all__ = ["UNITS", "DEFAULTS", "build", "run", "phases", "components"]
@@ -53,6 +52,9 @@ the injection event rate, and the hydrogen number density above which gas may be
 DELTA_T = 10**7.5
 """Temperature jump of a heated particle [K]."""
 
+T_FLOOR = 100.0
+"""Cooling stops here [K] (the cold phase of the issue: 1e2 - 1e4 K)."""
+
 X_HYDROGEN = 0.7
 
 
@@ -66,14 +68,17 @@ def build(n: int = DEFAULTS["n"], integrator: str = "fast", cfl: float = 0.3, st
           seed: int = 0, max_ratio_level: int = 10):
     """The scene's codes: gas (SPH + cooling + feedback), halo and stars (collisionless), tree, FAST."""
     n_halo, n_disk, n_gas = components(n)
-    cooling = Cooling(UNITS)
+    cooling = Cooling(UNITS, T_floor=T_FLOOR)
     g = galaxy(n_halo, n_disk, n_gas, seed=seed, converter=UNITS, mu=cooling.mu, softening=eps)
     threshold = (DEFAULTS["sn_threshold"] * 1.6726e-24 * u.g / X_HYDROGEN).to(u.g / u.cm**3)
     # Each event heats one particle by DELTA_T (Dalla Vecchia & Schaye 2012, sec. 2): the hot
     # phase does not depend on the particle mass; the energy is that of E / 1e51 erg supernovae
     e_event = float(g.gas.raw("mass")[0] * cooling.specific_energy(DELTA_T))
+    sn_rate = u.Quantity(sn_rate) if isinstance(sn_rate, str) else sn_rate  # "5 1 / Myr" from the CLI or a checkpoint
     feedback = SupernovaFeedback(sn_rate, e_event, threshold, seed=seed + 1, converter=UNITS)
-    gas = SPH(UNITS, cfl=cfl, cooling=cooling, feedback=feedback)
+    # cold gas collapses into clumps of many kernel masses (no star formation here): a diffuse
+    # particle next to one may hold thousands of particles in its kernel for a step
+    gas = SPH(UNITS, cfl=cfl, cooling=cooling, feedback=feedback, max_neighbours=1 << 15)
     gas.particles.add_particles(g.gas)
     halo, stars = Collisionless(UNITS), Collisionless(UNITS)
     halo.particles.add_particles(g.halo)
@@ -94,41 +99,34 @@ def phases(gas) -> dict:
 
 
 def run(n: int | None = None, t_end: float | None = None, outputs: int = 8, integrator: str = "fast",
-        keep_state: bool = False, progress=lambda *a: None, snapshots: str | None = None, **kw) -> dict:
+        keep_state: bool = False, progress=lambda *a: None, checkpoint=None, snapshots: str | None = None,
+        **kw) -> dict:
     """Evolve the scene; Tables 1-2, the energy and phase history, the parameters.
 
-    The system is evolved one dt_max at a time (every particle is synchronised
-    there, in FAST as in Ind), so the widest hydro level span of the run is seen.
-    ``keep_state`` adds the final positions of every particle (``result["state"]``);
+    ``keep_state`` adds the final gas positions (``result["state"]["position"]``) and those of
+    every particle (``["all_positions"]``);
+    ``checkpoint``: a :class:`bridge.runner.Checkpointing` (docs/checkpoints.md);
     ``snapshots``: a directory for GADGET-layout HDF5 snapshots (gas type 0,
     dark matter 1, stars 4; kpc, 1e10 Msun, km/s) at t = 0 and every output.
     """
     n = DEFAULTS["n"] if n is None else n
     t_end = DEFAULTS["t_end"] if t_end is None else t_end
     system, gas, gravity = build(n, integrator, **kw)
-    e0 = system.energy()
     grid = system.dt_max
-    stops = np.arange(1, max(1, round(t_end / grid)) + 1) * grid
-    report = set(np.unique(np.round(np.linspace(0, len(stops), outputs + 1)[1:]).astype(int) - 1).tolist())
-    history, span, t0 = [], 0, time.perf_counter()
+    times = np.unique(np.maximum(np.round(np.linspace(0, t_end, outputs + 1)[1:] / grid), 1) * grid)
+    args = dict(n=n, t_end=t_end, outputs=outputs, integrator=integrator, **kw)
     parts = {0: gas.particles, 1: system.systems[1].particles, 4: system.systems[2].particles}
-    meta = {"scene": "galaxy", "integrator": integrator, "parameters": {"n": n, **{k: str(v) for k, v in kw.items()}}}
-    write_output(snapshots, 0, system.model_time, parts, UNITS, meta)
-    for i, t in enumerate(stops):
-        system.evolve(float(t))
-        ph = phases(gas)
-        span = max(span, ph["level_span"])
-        if i in report:
-            write_output(snapshots, len(history) + 1, float(t), parts, UNITS, meta)
-            e = system.energy()
-            history.append({"t": float(t), "dE/E": (e["budget"] - e0["budget"]) / abs(e0["total"]),
-                            "wall": time.perf_counter() - t0, "injected": e["injected"], "radiated": e["radiated"],
-                            **ph})
-            progress("galaxy", integrator, history[-1])
+    meta = {"scene": "galaxy", "integrator": integrator, "parameters": args}
+    if checkpoint is None or checkpoint.restart is None:
+        write_output(snapshots, 0, system.model_time, parts, UNITS, meta)
+    history = drive(system, "galaxy", times, args=args, progress=progress, checkpoint=checkpoint,
+                    row=lambda s, e: {"injected": e["injected"], "radiated": e["radiated"], **phases(gas)},
+                    output=lambda k, t: write_output(snapshots, k, t, parts, UNITS, meta))
+    span = max(h["level_span"] for h in history)
     c, hc, tc = system.counters, gas.counters, gravity.tree_counters
     sizes = [len(s.masses) for s in system.systems]
     out = {
-        "scene": "galaxy", "integrator": integrator, "n": n, "t_end": float(stops[-1]),
+        "scene": "galaxy", "integrator": integrator, "n": n, "t_end": float(times[-1]),
         "what": f"gas {sizes[0]}, dark matter {sizes[1]}, stars {sizes[2]} particles; "
                 f"{len(gas.parameters.feedback.events)} injections",
         "parameters": {"cfl": gas.parameters.cfl, "step_factor": system.step_factor,
@@ -145,8 +143,9 @@ def run(n: int | None = None, t_end: float | None = None, outputs: int = 8, inte
                    "  of which cooling": hc.seconds_cooling, "other": c.seconds_other},
         "table2": {"gravity steps": c.gravity_steps, "N_int,grav": c.gravity_particle_steps,
                    "hydro steps": hc.steps, "N_int,hydro": hc.particle_steps, "tree builds": tc.builds,
-                   "widest level span": span},
+                   "widest level span (outputs)": span},
     }
     if keep_state:
-        out["state"] = {"position": np.concatenate([s.positions for s in system.systems])}
+        out["state"] = {"position": gas.positions.copy(),
+                        "all_positions": np.concatenate([s.positions for s in system.systems])}
     return out

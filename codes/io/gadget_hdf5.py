@@ -61,8 +61,9 @@ from .atomic import atomic_path
 
 __all__ = ["FILE_UNITS", "LAYOUT_VERSION", "PARTICLE_TYPES", "Snapshot", "read_snapshot", "write_snapshot"]
 
-LAYOUT_VERSION = 1
-"""Version of the layout under ``/FastBridge`` and the datasets it promises; bumped on any incompatible change."""
+LAYOUT_VERSION = 2
+"""Version of the layout under ``/FastBridge`` and the datasets it promises; bumped on any incompatible change
+(2: ``SmoothingLength`` holds the kernel's support radius 2h, as GADGET's does)."""
 
 PARTICLE_TYPES = {"gas": 0, "dm": 1, "dark_matter": 1, "disk": 2, "bulge": 3, "stars": 4, "bh": 5}
 """Friendly names of GADGET's six particle types (``PartType0`` .. ``PartType5``)."""
@@ -71,6 +72,9 @@ PARTICLE_TYPES = {"gas": 0, "dm": 1, "dark_matter": 1, "disk": 2, "bulge": 3, "s
 _DATASET = {"position": "Coordinates", "velocity": "Velocities", "mass": "Masses", "id": "ParticleIDs",
             "u": "InternalEnergy", "rho": "Density", "h": "SmoothingLength", "eps": "Softenings"}
 _GAS_FIELDS = ("u", "rho", "h")  # what SPH readers (yt's PartType0, pynbody's gas family) expect
+# Stored value / our value: GADGET's SmoothingLength is the radius where the kernel reaches zero
+# (Springel 2005, eq. 4: W(r, h) = 0 for r > h); our h is half of it (support 2h, codes/hydro/kernels.py).
+_STORED = {"h": 2.0}
 _GROUP = "FastBridge"
 
 FILE_UNITS = {"gadget": (1e10 * u.Msun, 1 * u.kpc, 1 * u.km / u.s), "code": None}
@@ -221,7 +225,7 @@ def _datasets_of(t: int, p, converter: NBodyUnits, file_units: _FileUnits, where
         check_finite(owner, **{name: arr})
         src = p.converter if p.converter is not None else converter
         factor = src.scale_si(spec.dim) / file_units.scale_si(spec.dim) if spec.dim != DIMENSIONLESS else 1.0
-        out[_DATASET.get(name, name)] = (arr * factor, _scaling_attrs(spec.dim, file_units))
+        out[_DATASET.get(name, name)] = (arr * (factor * _STORED.get(name, 1.0)), _scaling_attrs(spec.dim, file_units))
     return out
 
 
@@ -391,7 +395,8 @@ def _read_open(f: h5py.File, where: str) -> Snapshot:
             if arr.shape != shape:
                 raise SnapshotError(f"{where}: /{gname}/{dname} has shape {arr.shape}, NumPart_ThisFile "
                                     f"says {shape}; the file is inconsistent: write it again")
-            values[name] = arr.astype(np.int64) if spec.dtype is np.int64 else to_code_units(arr, spec.dim)
+            values[name] = (arr.astype(np.int64) if spec.dtype is np.int64
+                            else to_code_units(arr, spec.dim) / _STORED.get(name, 1.0))
         try:
             particles[t] = Particles(n, converter=converter, fields=names, **values)
         except CodeError as exc:

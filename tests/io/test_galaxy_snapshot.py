@@ -28,6 +28,9 @@ def test_galaxy_snapshot_reads_back_with_units(run):
     assert snap.metadata["scene"] == "galaxy" and snap.metadata["integrator"] == "fast"
     with h5py.File(path, "r") as f:
         assert list(f["Header"].attrs["NumPart_ThisFile"]) == [gas, halo, 0, 0, stars, 0]
+        # GADGET's SmoothingLength is the kernel's support radius (W = 0 beyond it): 2h, in kpc
+        h_kpc = snap[0].h.to_value(u.kpc)
+        np.testing.assert_allclose(f["PartType0/SmoothingLength"][...], 2 * h_kpc, rtol=1e-14)
 
 
 def test_galaxy_snapshot_loads_in_pynbody_with_counts_kpc_and_time(run):
