@@ -1,6 +1,6 @@
 """Command line: ``python -m bridge`` runs the default scene and prints its tables.
 
-    python -m bridge                      # default: a short explosion run (N = 8000), FAST and Ind side by side
+    python -m bridge                      # default: 47 Myr of the galaxy scene (n = 6000 gas), FAST and Ind side by side
     python -m bridge run evrard|explosion|galaxy [--integrator fast|ind|both] [--n N] [--t-end T] [--outputs K]
                                           [--json FILE] [--snapshots DIR] [--set NAME=VALUE ...]
                                           [--checkpoint FILE] [--checkpoint-every 10m|sim:0.5] [--restart FILE]
@@ -42,7 +42,7 @@ from .runner import EXIT_FAILED, EXIT_INTERRUPTED, Checkpointing, Interrupted, R
     restart_arguments
 
 FAST_SCENES = ("evrard", "explosion", "galaxy")
-DEFAULT = {"scene": "explosion", "n": 8000, "t_end": 0.5, "outputs": 4, "integrator": "both"}
+DEFAULT = {"scene": "galaxy", "n": 6000, "t_end": 10.0, "outputs": 5, "integrator": "both"}
 
 
 def _run_cluster(args) -> None:
@@ -229,8 +229,8 @@ def main(argv=None) -> int:
         return 0
     if args.command is None:
         d = DEFAULT
-        print("default scene: a short run of the explosion test of Saitoh & Makino (2010), FAST beside Ind "
-              "(python -m bridge run --help for more)")
+        print("default scene: 47 Myr of the galaxy scene (live dark-matter halo and stars, a gas disk with "
+              "radiative cooling and supernova-like heating), FAST beside Ind (python -m bridge run --help for more)")
         _run_fast(d["scene"], d["n"], d["t_end"], d["outputs"], d["integrator"], None)
         return 0
     for field in ("t_end", "n", "n_galaxy", "outputs"):
