@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import astropy.units as u
 import numpy as np
 
+from codes import checks
 from codes.errors import ParameterError, ParticleError, StateError, TimeError, UnitError
 from codes.interface import Code, Field, GravityField, System, check_target_time
 from codes.timeline import Timeline
@@ -227,10 +228,13 @@ class Bridge(System, GravityField):
 
     def evolve_model(self, t_end) -> None:
         """Advance every system to exactly ``t_end`` (Quantity, or a number in bridge code units)."""
-        t = float(to_code(t_end, TIME, self.converter, "Bridge.evolve_model(t_end)"))
-        self.evolve(check_target_time("Bridge", t, self._t))
+        t = to_code(t_end, TIME, self.converter, "Bridge.evolve_model(t_end)")
+        if t.shape != ():
+            raise TimeError(f"Bridge.evolve_model: t_end must be one time, got shape {t.shape}")
+        self.evolve(float(t))
 
     def evolve(self, t_end: float) -> None:
+        t_end = check_target_time("Bridge", t_end, self._t)
         if not self._members:
             raise StateError("Bridge.evolve_model: add_system first")
         if self._dt is None:
@@ -272,13 +276,12 @@ class Bridge(System, GravityField):
         """Kick member particles; ``indices`` count through the members in the order added."""
         sizes = [len(m.system.masses) for m in self._members]
         n = sum(sizes)
-        dv = np.asarray(dv, dtype=np.float64)
-        m = n if indices is None else len(np.atleast_1d(indices))
-        if dv.shape != (m, 3):
-            raise ParticleError(f"Bridge.kick: dv has shape {dv.shape}, expected ({m}, 3)")
+        indices = checks.indices("Bridge.kick", indices, n, unique=True)
+        m = n if indices is None else len(indices)
+        dv = checks.real_array("Bridge.kick", "dv", dv, (m, 3))
         full = dv if indices is None else np.zeros((n, 3))
         if indices is not None:
-            full[np.asarray(indices)] = dv
+            full[indices] = dv
         start = 0
         for m, k in zip(self._members, sizes):
             m.system.kick(None, full[start:start + k] / m.V)

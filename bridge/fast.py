@@ -45,14 +45,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from codes.errors import ParameterError, TimeError
-from codes.interface import HydroCode, System
+from codes.errors import ParameterError, StateError, TimeError
+from codes.interface import HydroCode, System, check_target_time
 from codes.particles import Particles
 from codes.timeline import SNAP
+from codes.units import TIME, to_code
 
 __all__ = ["FAST", "FASTCounters", "INTEGRATORS"]
 
 INTEGRATORS = ("fast", "ind")
+
+
+def _is_int(v) -> bool:
+    return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
 
 
 @dataclass
@@ -79,16 +84,21 @@ class FAST:
                                  f"got {type(gravity).__name__}")
         if len(gravity.masses):
             raise ParameterError("the gravity code must start empty: FAST gives it every system's particles")
+        dt_max = to_code(dt_max, TIME, gravity.converter, "FAST dt_max")
         for name, v in (("dt_max", dt_max), ("step_factor", step_factor)):
-            if not (np.isfinite(v) and v > 0):
-                raise ParameterError(f"{name} must be finite and > 0, got {v}")
-        if not (isinstance(max_ratio_level, (int, np.integer)) and 0 <= max_ratio_level <= max_level):
-            raise ParameterError(f"max_ratio_level must be an integer within 0..max_level, got {max_ratio_level}")
-        if not (isinstance(max_level, (int, np.integer)) and 1 <= max_level <= 50):
-            raise ParameterError(f"max_level must be an integer within 1..50, got {max_level}")
+            v = np.asarray(v)
+            if not (v.shape == () and v.dtype.kind in "iuf" and np.isfinite(v) and v > 0):
+                raise ParameterError(f"{name} must be one finite number > 0, got {v!r}")
+        if not (_is_int(max_level) and 1 <= max_level <= 50):
+            raise ParameterError(f"max_level must be an integer within 1..50, got {max_level!r}")
+        if not (_is_int(max_ratio_level) and 0 <= max_ratio_level <= max_level):
+            raise ParameterError(f"max_ratio_level must be an integer within 0..max_level, got {max_ratio_level!r}")
         systems = list(systems)
         if not systems or not all(isinstance(s, System) for s in systems):
             raise ParameterError("systems must be a non-empty list of codes (HydroCode or Collisionless)")
+        for c in [gravity, *systems]:
+            if getattr(c, "_stopped", False):
+                raise StateError(f"FAST: {c.name} is stopped; give FAST running codes")
         convs = {None if c.converter is None else (c.converter.mass_si, c.converter.length_si, c.converter.time_si)
                  for c in [gravity, *systems]}
         if len(convs) != 1:
@@ -284,9 +294,7 @@ class FAST:
         every particle through steps of a tick or less, and the hydro code's
         one-level-at-a-time growth rule would keep its steps tiny long after.
         """
-        t_end = float(t_end)
-        if not np.isfinite(t_end) or t_end < self._t:
-            raise TimeError(f"FAST: t_end = {t_end} must be finite and >= model_time = {self._t}")
+        t_end = check_target_time("FAST", t_end, self._t)
         T_f = (t_end - self._origin) / self.tick
         if T_f > 2**62:
             raise TimeError(f"FAST: t_end = {t_end} is too far on this timeline (dt_max / 2**max_level ticks)")

@@ -26,7 +26,7 @@ class Collisionless(ParticleSystem):
 
     def evolve(self, t_end: float) -> None:
         self._check_running()
-        t_end = check_target_time(self.name, float(t_end), self._t)
+        t_end = check_target_time(self.name, t_end, self._t)
         if t_end > self._t:
             self.positions[...] += (t_end - self._t) * self.velocities
         self._t = t_end

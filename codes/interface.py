@@ -118,6 +118,8 @@ class Parameters:
             value = float(arr)
             if not np.isfinite(value):
                 raise ParameterError(f"{self._owner}.parameters.{p.name} must be finite, got {value}")
+        elif isinstance(p.default, float) and not (_is_real(value) and np.isfinite(value)):
+            raise ParameterError(f"{self._owner}.parameters.{p.name} = {value!r}: must be a finite real number")
         if p.check is not None:
             err = p.check(value)
             if err:
@@ -153,6 +155,11 @@ class Parameters:
     def __repr__(self) -> str:
         body = ", ".join(f"{k}={self.quantity(k)!r}" for k in self._values)
         return f"<{self._owner} parameters: {body}>"
+
+
+def _is_real(v) -> bool:
+    """A plain real number (bools and text are not)."""
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
 
 
 def positive(v) -> str | None:
@@ -274,8 +281,10 @@ class Code(abc.ABC):
         """Advance to exactly ``t_end`` (Quantity, or a number in code units)."""
 
         self._check_running()
-        t = float(to_code(t_end, TIME, self.converter, f"{self.name}.evolve_model(t_end)"))
-        self.evolve(check_target_time(self.name, t, self.time))
+        t = to_code(t_end, TIME, self.converter, f"{self.name}.evolve_model(t_end)")
+        if t.shape != ():
+            raise TimeError(f"{self.name}.evolve_model: t_end must be one time, got shape {t.shape}")
+        self.evolve(check_target_time(self.name, float(t), self.time))
 
     @property
     def kinetic_energy(self):
@@ -288,8 +297,17 @@ class Code(abc.ABC):
 _ROUNDTRIP_REL = 1e-12
 
 
-def check_target_time(name: str, t: float, now: float) -> float:
-    """The time to evolve to: finite, not before ``now`` (round-trip noise snaps to ``now``)."""
+def check_target_time(name: str, t, now: float) -> float:
+    """The time to evolve to: a finite real number of code units, not before ``now``.
+
+    Round-trip noise snaps to ``now``. Every ``evolve`` (the code-unit entry
+    point that bridges call) starts with this, so a NaN, a string or a Quantity
+    is refused before a code is touched (rebound would spin forever on NaN).
+    """
+    if isinstance(t, (bool, np.bool_)) or not isinstance(t, (int, float, np.integer, np.floating)):
+        raise TimeError(f"{name}: t_end must be a real number in code units, got {type(t).__name__} {t!r} "
+                        "(pass Quantities to evolve_model)")
+    t = float(t)
     if not np.isfinite(t):
         raise TimeError(f"{name}: t_end must be finite, got {t}")
     if abs(t - now) <= _ROUNDTRIP_REL * max(1.0, abs(now)):

@@ -293,6 +293,10 @@ class Particles(_ParticleView):
         sets = list(sets)
         if not sets:
             raise ParticleError("concatenate needs at least one particle set")
+        for s in sets:
+            if not isinstance(s, _ParticleView):
+                raise ParticleError(f"expected a Particles set, got {type(s).__name__}; "
+                                    "build one with Particles(n, mass=..., position=..., velocity=...)")
         conv = sets[0].converter
         names = []
         for s in sets:
@@ -319,6 +323,9 @@ class Particles(_ParticleView):
 
     def add_particles(self, other: _ParticleView) -> "ParticlesSubset":
         """Append copies of ``other`` (converted to this set's units); returns the new members."""
+        if not isinstance(other, _ParticleView):
+            raise ParticleError(f"add_particles: expected a Particles set, got {type(other).__name__}; "
+                                "build one with Particles(n, mass=..., position=..., velocity=...)")
         if self._listener is not None:
             return self._listener._add_particles(other)
         merged = Particles.concatenate([self, other])

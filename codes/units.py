@@ -217,6 +217,8 @@ def to_code(value, dim: Dim, converter: NBodyUnits | None, field: str) -> np.nda
     Quantity needs a converter; a Quantity of the wrong dimension is refused with
     a :class:`UnitError` naming the field.
     """
+    if np.iscomplexobj(value):  # numpy would drop the imaginary part with only a warning
+        raise UnitError(f"{field}: got complex numbers; give real values")
     if isinstance(value, u.Quantity):
         kind, scale, got = _decompose(value.unit, field, dim)
         if got != dim:
@@ -232,6 +234,8 @@ def to_code(value, dim: Dim, converter: NBodyUnits | None, field: str) -> np.nda
                 )
             arr = arr / converter.scale_si(dim)
         return arr
+    if isinstance(value, (str, bytes)) or np.asarray(value).dtype.kind in "USV":
+        raise UnitError(f"{field}: got text {value!r}; give numbers (or a Quantity)")
     try:
         return np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as exc:

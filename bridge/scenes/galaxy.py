@@ -29,7 +29,9 @@ from __future__ import annotations
 import astropy.units as u
 import numpy as np
 
+from codes import checks
 from codes.collisionless import Collisionless
+from codes.errors import ParameterError
 from codes.gravity import TreeGravity
 from codes.hydro import SPH
 from codes.hydro.cooling import Cooling
@@ -67,6 +69,10 @@ def build(n: int = DEFAULTS["n"], integrator: str = "fast", cfl: float = 0.3, st
           theta: float = 0.5, eps: float = 0.1, dt_max: float = 0.25, sn_rate=DEFAULTS["sn_rate"],
           seed: int = 0, max_ratio_level: int = 10):
     """The scene's codes: gas (SPH + cooling + feedback), halo and stars (collisionless), tree, FAST."""
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 3:
+        raise ParameterError(f"galaxy scene: n = {n!r}; give the number of gas particles, an integer >= 3 "
+                             "(the scene adds 4n/3 dark-matter and n/3 star particles)")
+    checks.seed("galaxy scene", seed)
     n_halo, n_disk, n_gas = components(n)
     cooling = Cooling(UNITS, T_floor=T_FLOOR)
     g = galaxy(n_halo, n_disk, n_gas, seed=seed, converter=UNITS, mu=cooling.mu, softening=eps)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import checks
 from ..errors import ParticleError
 from ..interface import Code, GravityCode, System
 from ..particles import Particles, check_finite
@@ -77,12 +78,9 @@ class ParticleSystem(Code, System):
     def kick(self, indices, dv) -> None:
         self._check_running()
         v = self.velocities
-        dv = np.asarray(dv, dtype=np.float64)
+        indices = checks.indices(f"{self.name}.kick", indices, len(v))
         n = len(v) if indices is None else len(indices)
-        if dv.shape != (n, 3):
-            raise ParticleError(f"{self.name}.kick: dv has shape {dv.shape}, expected ({n}, 3)")
-        if not np.isfinite(dv).all():
-            raise ParticleError(f"{self.name}.kick: dv must be finite")
+        dv = checks.real_array(f"{self.name}.kick", "dv", dv, (n, 3))
         if indices is None:
             v += dv
         else:

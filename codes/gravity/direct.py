@@ -25,7 +25,7 @@ import numpy as np
 
 from .._native import _core
 from ..errors import ParameterError, ParticleError, TimeError
-from ..interface import Field, Parameter, non_negative, positive, non_negative_int
+from ..interface import Field, Parameter, check_target_time, non_negative, non_negative_int, positive
 from ..registry import register
 from ..timeline import Timeline
 from ..units import LENGTH, TIME
@@ -47,6 +47,8 @@ def _as_points(a, name: str) -> np.ndarray:
     arr = np.ascontiguousarray(a, dtype=np.float64)
     if arr.ndim != 2 or arr.shape[1] != 3:
         raise ParticleError(f"{name} must have shape (N, 3), got {arr.shape}")
+    if not np.isfinite(arr).all():
+        raise ParticleError(f"{name}: point {int(np.flatnonzero(~np.isfinite(arr).all(axis=1))[0])} is not finite")
     return arr
 
 
@@ -201,6 +203,7 @@ class DirectGravity(ParticleGravityCode):
 
     def evolve(self, t_end: float) -> None:
         self._check_running()
+        t_end = check_target_time(self.name, t_end, self._t)
         if t_end == self._t:
             return
         dt = self.parameters.timestep

@@ -272,7 +272,7 @@ class TreeField:
         if len(p) == 0:
             return Field(np.empty((0, 3)), np.empty(0))
         if not np.isfinite(p).all():
-            raise ParticleError(f"point {int(np.flatnonzero(~np.isfinite(p).all(axis=1))[0])} is not finite")
+            raise ParticleError(f"points: point {int(np.flatnonzero(~np.isfinite(p).all(axis=1))[0])} is not finite")
         e = _per_particle(eps, len(p), "eps of the points")
         if not (np.isfinite(e).all() and e.min() >= 0):
             raise ParticleError("tree: the points' eps must be finite and >= 0")

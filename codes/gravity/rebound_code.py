@@ -29,7 +29,7 @@ import numpy as np
 import rebound
 
 from ..errors import ParameterError, ParticleError, TimeError
-from ..interface import Field, Parameter, non_negative, positive
+from ..interface import Field, Parameter, check_target_time, non_negative, positive
 from ..particles import Particles
 from ..registry import register
 from ..units import LENGTH, TIME
@@ -173,6 +173,7 @@ class ReboundGravity(ParticleGravityCode):
     # time -----------------------------------------------------------------------
     def evolve(self, t_end: float) -> None:
         self._check_running()
+        t_end = check_target_time(self.name, t_end, self._t)
         if t_end == self._t:
             return
         p = self.parameters

@@ -29,7 +29,7 @@ import time as _time
 import numpy as np
 
 from ..errors import ParameterError, ParticleError, TimeError
-from ..interface import Field, Parameter, non_negative, non_negative_int, positive
+from ..interface import Field, Parameter, check_target_time, non_negative, non_negative_int, positive
 from ..registry import register
 from ..timeline import SNAP, Timeline
 from ..units import LENGTH, TIME
@@ -196,6 +196,7 @@ class TreeGravity(ParticleGravityCode):
 
     def evolve(self, t_end: float) -> None:
         self._check_running()
+        t_end = check_target_time(self.name, t_end, self._t)
         if t_end == self._t:
             return
         p = self.parameters

@@ -43,6 +43,7 @@ import astropy.constants as const
 import astropy.units as u
 import numpy as np
 
+from .. import checks
 from ..errors import ParameterError, UnitError
 from ..units import DENSITY, SPECIFIC_ENERGY, NBodyUnits
 
@@ -79,7 +80,7 @@ def _as_kelvin(v, name):
             return np.asarray(v.to_value(u.K, equivalencies=u.temperature()), dtype=np.float64)
         except u.UnitConversionError:
             raise UnitError(f"Cooling: {name} has unit {v.unit}; expected a temperature (K)") from None
-    return np.asarray(v, dtype=np.float64)
+    return checks.numbers("Cooling", name, v)
 
 
 def _as_lambda(v, name):
@@ -89,7 +90,7 @@ def _as_lambda(v, name):
             return np.asarray(v.to_value(unit), dtype=np.float64)
         except u.UnitConversionError:
             raise UnitError(f"Cooling: {name} has unit {v.unit}; expected erg cm^3 / s") from None
-    return np.asarray(v, dtype=np.float64)
+    return checks.numbers("Cooling", name, v)
 
 
 def _phi(x, one_minus_alpha):
@@ -205,8 +206,9 @@ class Cooling:
             raise ParameterError("Cooling: give both T_nodes and Lambda_nodes, or neither (the default table)")
         if T_nodes is None:
             T_nodes, Lambda_nodes = 10.0**DEFAULT_LOG_T, 10.0**DEFAULT_LOG_LAMBDA
+        mu, X, gamma = (checks.real_scalar("Cooling", k, v) for k, v in (("mu", mu), ("X", X), ("gamma", gamma)))
         for name, v, ok in (("mu", mu, mu > 0), ("X", X, 0 < X <= 1), ("gamma", gamma, gamma > 1)):
-            if not (np.isfinite(v) and ok):
+            if not ok:
                 raise ParameterError(f"Cooling: {name} = {v} is out of range (mu > 0, 0 < X <= 1, gamma > 1)")
         table = CoolingTable(T_nodes, Lambda_nodes)
         if T_floor is not None:

@@ -28,6 +28,7 @@ from __future__ import annotations
 import astropy.units as u
 import numpy as np
 
+from .. import checks
 from ..errors import ParameterError, UnitError
 from ..units import DENSITY, ENERGY, TIME, dim_name, to_code
 from .kernels import kernel
@@ -70,14 +71,16 @@ class SupernovaFeedback:
 
     def __init__(self, rate, energy_per_event, density_threshold=0.0, n_heated=1, seed: int = 0, *,
                  converter=None, start_time: float = 0.0):
+        checks.converter("SupernovaFeedback", converter)
         rate = _scalar(rate, _RATE, converter, "rate")
         energy = _scalar(energy_per_event, ENERGY, converter, "energy_per_event")
         threshold = _scalar(density_threshold, DENSITY, converter, "density_threshold", allow_zero=True)
         if not (n_heated == 1 or n_heated == "kernel"):
             raise ParameterError(f"SupernovaFeedback: n_heated = {n_heated!r}; use 1 (the chosen particle) or "
                                  "'kernel' (kernel-weighted over its neighbours)")
-        if not isinstance(seed, (int, np.integer)) or seed < 0:
-            raise ParameterError(f"SupernovaFeedback: seed must be an integer >= 0, got {seed!r}")
+        if seed is None:
+            raise ParameterError("SupernovaFeedback: seed must be an integer >= 0 (runs must be reproducible)")
+        checks.seed("SupernovaFeedback", seed)
         t0 = _scalar(start_time, TIME, converter, "start_time", allow_zero=True)
         self.converter = converter
         self.rate, self.energy_per_event, self.density_threshold = rate, energy, threshold

@@ -33,9 +33,10 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from .. import checks
 from .._native import _core
 from ..errors import ParameterError, ParticleError, StateError, TimeError
-from ..interface import HydroCode, Parameter, non_negative, non_negative_int, positive
+from ..interface import HydroCode, Parameter, check_target_time, non_negative, non_negative_int, positive
 from ..particles import Particles, check_finite
 from ..registry import register
 from ..units import SPEED, TIME
@@ -129,7 +130,8 @@ class SPH(HydroCode):
         Parameter("alpha", 1.0, "artificial viscosity strength (Monaghan 1997)", check=non_negative),
         Parameter("balsara", True, "Balsara (1995) switch on the viscosity",
                   check=lambda v: None if isinstance(v, bool) else "must be True or False"),
-        Parameter("cfl", 0.3, "Courant factor C_CFL in dt = C_CFL 2h / v_sig", check=positive),
+        Parameter("cfl", 0.3, "Courant factor C_CFL in dt = C_CFL 2h / v_sig",
+                  check=lambda v: None if 0 < v < 1 else "must be within (0, 1) (0.1-0.3 is usual)"),
         Parameter("energy_factor", 0.5, "also dt <= energy_factor u / |du/dt| where u falls (keeps u > 0 over a step)",
                   check=positive),
         Parameter("limiter", True, "Saitoh & Makino (2009) time-step limiter",
@@ -205,11 +207,17 @@ class SPH(HydroCode):
                     f"{name}: particle {i} has position[{k}] = {pos[i, k]} outside the periodic box [0, {L[k]}); "
                     "wrap positions into the box first (np.mod(x, box))"
                 )
-        if len(pos) > 1 and np.ptp(pos, axis=0).max() == 0.0:
-            raise ParticleError(
-                f"{name}: all {len(pos)} particles are at the same position; SPH needs particles spread in space "
-                "(no smoothing length can enclose n_neighbours of them)"
-            )
+        n_ngb = self._n_ngb
+        if len(pos) >= n_ngb:
+            # n_neighbours or more particles at one point: no smoothing length encloses n_neighbours there
+            rows, first, counts = np.unique(pos, axis=0, return_index=True, return_counts=True)
+            if counts.max() >= n_ngb:
+                k = int(np.argmax(counts))
+                raise ParticleError(
+                    f"{name}: {int(counts[k])} particles share the position {rows[k]} (particle {int(first[k])} "
+                    f"and others), at least n_neighbours = {n_ngb:g}: no smoothing length can enclose n_neighbours "
+                    "of them; spread the particles in space"
+                )
 
     def _particles_modified(self, name: str) -> None:
         self._dirty = True
@@ -271,25 +279,13 @@ class SPH(HydroCode):
         n = len(self.particles)
         if indices is None:
             return np.arange(n, dtype=np.int64)
-        idx = np.asarray(indices)
-        if idx.dtype.kind not in "iu" or idx.ndim != 1:
-            raise ParticleError(f"{self.name}.{what}: indices must be a 1-d integer array, got {idx.dtype} {idx.shape}")
-        idx = idx.astype(np.int64)
-        if idx.size and (idx.min() < 0 or idx.max() >= n):
-            raise ParticleError(f"{self.name}.{what}: index out of range 0..{n - 1}")
-        if len(np.unique(idx)) != len(idx):
-            raise ParticleError(f"{self.name}.{what}: indices must be unique")
-        return idx
+        return checks.indices(f"{self.name}.{what}", indices, n, unique=True)
 
     def kick(self, indices, dv) -> None:
         """Add ``dv`` (M, 3) to the velocities of synchronised particles (others: StateError)."""
         self._check_running()
         idx = self._indices(indices, "kick")
-        dv = np.asarray(dv, dtype=np.float64)
-        if dv.shape != (len(idx), 3):
-            raise ParticleError(f"{self.name}.kick: dv has shape {dv.shape}, expected ({len(idx)}, 3)")
-        if not np.isfinite(dv).all():
-            raise ParticleError(f"{self.name}.kick: dv must be finite")
+        dv = checks.real_array(f"{self.name}.kick", "dv", dv, (len(idx), 3))
         if not self._dirty:
             bad = idx[self._t0[idx] != self._T]
             if bad.size:
@@ -308,8 +304,9 @@ class SPH(HydroCode):
         """
         self._check_running()
         idx = self._indices(indices, "set_step_ceiling")
-        dt = np.broadcast_to(np.asarray(dt, dtype=np.float64), idx.shape)
-        if np.isnan(dt).any() or (dt <= 0).any():
+        dt = checks.real_array(f"{self.name}.set_step_ceiling", "dt", dt, idx.shape, broadcast=True,
+                               allow_inf=True, error=ParameterError)
+        if (dt <= 0).any():
             raise ParameterError(f"{self.name}.set_step_ceiling: dt must be > 0 (np.inf for no ceiling)")
         self._ceiling[idx] = dt
         if self._dirty:
@@ -339,11 +336,9 @@ class SPH(HydroCode):
         """
         self._check_running()
         idx = self._indices(indices, "set_velocity_prediction")
-        acc = np.asarray(acc, dtype=np.float64)
-        t_ref = np.broadcast_to(np.asarray(t_ref, dtype=np.float64), idx.shape)
-        if acc.shape != (len(idx), 3) or not (np.isfinite(acc).all() and np.isfinite(t_ref).all()):
-            raise ParticleError(f"{self.name}.set_velocity_prediction: acc must be finite with shape "
-                                f"({len(idx)}, 3) and t_ref finite")
+        where = f"{self.name}.set_velocity_prediction"
+        acc = checks.real_array(where, "acc", acc, (len(idx), 3))
+        t_ref = checks.real_array(where, "t_ref", t_ref, idx.shape, broadcast=True)
         n = len(self.particles)
         if self._a_ext is None:
             self._a_ext, self._t_ext = np.zeros((n, 3)), np.zeros(n)
@@ -360,9 +355,7 @@ class SPH(HydroCode):
         """
         self._check_running()
         idx = self._indices(indices, "inject_energy")
-        du = np.broadcast_to(np.asarray(du, dtype=np.float64), idx.shape)
-        if not np.isfinite(du).all():
-            raise ParticleError(f"{self.name}.inject_energy: du must be finite")
+        du = checks.real_array(f"{self.name}.inject_energy", "du", du, idx.shape, broadcast=True)
         u_now = self.particles.raw("u")
         bad = np.flatnonzero(u_now[idx] + du < 0)
         if bad.size:
@@ -427,13 +420,12 @@ class SPH(HydroCode):
     # ------------------------------------------------------------------ evolve
     def evolve(self, t_end: float) -> None:
         self._check_running()
+        t_end = check_target_time(self.name, t_end, self._t)
         t_start = _time.perf_counter()
         self._check_sources()
         self._ensure_state()
         if t_end == self._t:
             return
-        if t_end < self._t:
-            raise TimeError(f"{self.name}: t_end = {t_end} is before model_time = {self._t}")
         T_f = (t_end - self._origin) / self._tick
         T_round = round(T_f)
         on_grid = abs(T_f - T_round) <= 1e-3

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import checks
 from ..errors import ParameterError
 from ..particles import Particles
 from .lattice import smoothing_guess
@@ -25,6 +26,10 @@ def evrard(n: int, *, sampling: str = "lattice", u: float = 0.05, seed: int = 0,
     """About ``n`` gas particles (exactly n for ``"random"``) of an Evrard sphere, N-body units."""
     if not (isinstance(n, (int, np.integer)) and n >= 8):
         raise ParameterError(f"evrard: n must be an integer >= 8, got {n}")
+    n_neighbours = checks.real_scalar("evrard", "n_neighbours", n_neighbours)
+    if n_neighbours <= 1:
+        raise ParameterError(f"evrard: n_neighbours must be > 1, got {n_neighbours}")
+    checks.seed("evrard", seed)
     if sampling == "lattice":
         side = int(np.ceil((6 * n / np.pi) ** (1 / 3)))  # lattice points in [-1, 1]^3 inside the sphere ~ n
         g = (np.arange(side) + 0.5) / side * 2 - 1

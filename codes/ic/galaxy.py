@@ -45,6 +45,7 @@ import astropy.constants as const
 import astropy.units as u
 import numpy as np
 
+from .. import checks
 from ..errors import ParameterError, ParticleError, UnitError
 from ..gravity.octree import TreeField
 from ..particles import Particles
@@ -538,7 +539,7 @@ def galaxy(n_halo: int, n_disk: int, n_gas: int, *, seed: int | None = 0, conver
     if (n_gas == 0) != (m.gas_mass == 0):
         raise ParameterError(f"galaxy: n_gas = {n_gas} with gas_mass = {m.gas_mass} (code units); "
                              "give both as 0 for a gas-free galaxy, or both > 0")
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(checks.seed("galaxy", seed))
     # Each component is drawn as ceil(n/2) particles and their mirror images (-x, -v), which keep a
     # rotating disk rotating: the halo's and disks' centres then coincide exactly (a plain sample's
     # density centre is off by its noise, ~ r_half / sqrt(n), and the disk would oscillate through

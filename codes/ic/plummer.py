@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import ParticleError
+from .. import checks
+from ..errors import ParameterError, ParticleError
 from ..particles import Particles
 
 __all__ = ["plummer", "plummer_potential", "PLUMMER_A"]
@@ -35,9 +36,13 @@ def plummer(n: int, seed: int | None = 0, mass: float = 1.0, converter=None) -> 
     """``n`` equal-mass particles of a Plummer sphere (total mass ``mass``, Henon units).
 
     With a ``converter`` the set carries it, so its values read out in physical units."""
-    if not isinstance(n, (int, np.integer)) or n < 1:
+    if isinstance(n, (bool, np.bool_)) or not isinstance(n, (int, np.integer)) or n < 1:
         raise ParticleError(f"plummer: n must be an integer >= 1, got {n!r}")
-    rng = np.random.default_rng(seed)
+    mass = checks.real_scalar("plummer", "mass", mass)
+    if mass <= 0:
+        raise ParameterError(f"plummer: mass must be > 0, got {mass}")
+    checks.converter("plummer", converter)
+    rng = np.random.default_rng(checks.seed("plummer", seed))
     # Mass fraction -> radius (AHW74 eq. A2), cut at 99.9% of the mass.
     x = rng.uniform(0.0, 0.999, n)
     r = PLUMMER_A / np.sqrt(x ** (-2.0 / 3.0) - 1.0)

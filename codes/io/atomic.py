@@ -14,7 +14,16 @@ import os
 import secrets
 from pathlib import Path
 
-__all__ = ["atomic_path"]
+from ..errors import SnapshotError
+
+__all__ = ["as_path", "atomic_path"]
+
+
+def as_path(path, where: str) -> Path:
+    """``path`` (str or os.PathLike) as a Path; anything else is a SnapshotError naming ``path``."""
+    if not isinstance(path, (str, os.PathLike)):
+        raise SnapshotError(f"{where}: path must be a str or os.PathLike, got {type(path).__name__} {path!r}")
+    return Path(path)
 
 
 @contextlib.contextmanager

@@ -49,7 +49,7 @@ from ..errors import SnapshotError
 from ..interface import Code, Parameters, System
 from ..particles import Particles, _next_key
 from ..units import NBodyUnits
-from .atomic import atomic_path
+from .atomic import as_path, atomic_path
 from .gadget_hdf5 import _code_version
 
 __all__ = ["LAYOUT_VERSION", "Checkpoint", "read_checkpoint", "restore", "write_checkpoint"]
@@ -440,7 +440,7 @@ def write_checkpoint(path, root, *, meta: dict | None = None) -> Path:
     ``meta``: a JSON-serialisable dict stored beside the state (the driver's
     scene, arguments and history).
     """
-    path = Path(path)
+    path = as_path(path, "write_checkpoint")
     where = f"write_checkpoint({path})"
     if not path.parent.is_dir():
         raise SnapshotError(f"{where}: directory {path.parent} does not exist; create it first")
@@ -481,7 +481,7 @@ def read_checkpoint(path) -> Checkpoint:
     truncated or corrupt file (the stored SHA-256 must match), another format
     or layout version, or a class this fastbridge does not have.
     """
-    path = Path(path)
+    path = as_path(path, "read_checkpoint")
     where = f"read_checkpoint({path})"
     if not path.is_file():
         raise SnapshotError(f"{where}: no such file; give the path of a checkpoint written by --checkpoint")

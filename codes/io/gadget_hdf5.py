@@ -57,7 +57,7 @@ import numpy as np
 from ..errors import CodeError, SnapshotError
 from ..particles import FIELDS, Particles, _ParticleView, check_finite
 from ..units import DIMENSIONLESS, LENGTH, TIME, Dim, NBodyUnits, from_code, to_code
-from .atomic import atomic_path
+from .atomic import as_path, atomic_path
 
 __all__ = ["FILE_UNITS", "LAYOUT_VERSION", "PARTICLE_TYPES", "Snapshot", "read_snapshot", "write_snapshot"]
 
@@ -253,10 +253,10 @@ def write_snapshot(path, parts_by_type, time, converter: NBodyUnits | None = Non
     is validated before the file is touched; the previous file under ``path``
     survives any failure.
     """
-    where = f"write_snapshot({Path(path).name})"
+    final = as_path(path, "write_snapshot")
+    where = f"write_snapshot({final.name})"
     staged, converter = _staged_types(parts_by_type, converter, where)
     file_units = _FileUnits.choose(units, converter, where)
-    final = Path(path)
     if not final.parent.is_dir():
         raise SnapshotError(f"{where}: directory {final.parent} does not exist; create it first")
     t_file = _scalar(time, TIME, converter, file_units, "time", where)
@@ -330,7 +330,7 @@ def read_snapshot(path) -> Snapshot:
     ``units="code"`` files). Raises :class:`SnapshotError` for a file that is not
     HDF5, is truncated, comes from another layout version or lacks a dataset.
     """
-    path = Path(path)
+    path = as_path(path, "read_snapshot")
     where = f"read_snapshot({path})"
     if not path.is_file():
         raise SnapshotError(f"{where}: no such file")

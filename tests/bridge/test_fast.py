@@ -106,7 +106,7 @@ def test_velocity_prediction_enters_the_evaluation_only():
     b.evolve(2 / 16)
     sync = b.synchronised
     assert sync.any() and np.array_equal(b.particles.raw("velocity")[sync], b._v0[sync])
-    with pytest.raises(ParticleError, match="acc must be finite"):
+    with pytest.raises(ParticleError, match=r"acc has shape \(3, 3\), expected \(2, 3\)"):
         b.set_velocity_prediction([0, 1], np.zeros((3, 3)), 0.0)
 
 
@@ -194,7 +194,7 @@ def test_self_gravitating_gas_converges_at_second_order_in_the_step():
     # phase of the collapse: successive halvings of dt shrink the trajectory change ~4x
     xs = []
     for dt in (1 / 32, 1 / 64, 1 / 128):
-        gas = SPH(cfl=10.0, energy_factor=100.0)
+        gas = SPH(cfl=0.99, energy_factor=100.0)
         gas.particles.add_particles(evrard(500))
         f = FAST(TreeGravity(epsilon=0.05, theta=0.3, kernel="double"), [gas], dt_max=dt, step_factor=1e6)
         f.evolve(0.25)

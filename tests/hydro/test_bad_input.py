@@ -57,14 +57,14 @@ def test_particle_outside_the_periodic_box():
 def test_all_coincident_particles():
     n = 100
     p = Particles(n, fields=("u", "h"), mass=np.full(n, 0.01), position=np.full((n, 3), 0.3), u=1.0, h=0.1)
-    with pytest.raises(ParticleError, match="all 100 particles are at the same position"):
+    with pytest.raises(ParticleError, match="100 particles share the position"):
         fresh().particles.add_particles(p)
 
 
 def test_too_many_neighbours_is_an_error_and_changes_nothing():
     p = gas(8)
     x = p.raw("position").copy()
-    x[:80] = x[0]  # 80 particles piled on one spot
+    x[:80] = x[0] + 1e-9 * np.arange(80)[:, None]  # 80 particles piled within 1e-7 (not coincident: see above)
     p.position = x
     code = SPH(timestep=0.05, box=(1.0, 1.0, 1.0), max_neighbours=64)
     code.particles.add_particles(p)
