@@ -209,12 +209,18 @@ class SPH(HydroCode):
                 )
         n_ngb = self._n_ngb
         if len(pos) >= n_ngb:
-            # n_neighbours or more particles at one point: no smoothing length encloses n_neighbours there
-            rows, first, counts = np.unique(pos, axis=0, return_index=True, return_counts=True)
+            # n_neighbours or more particles at one point: no smoothing length encloses n_neighbours there.
+            # Coincident particles share any fixed combination of their coordinates, so a 1-d count of
+            # one (cheap) bounds the groups; the exact row count runs only on the candidates it leaves.
+            key = pos @ np.array([1.0, np.sqrt(2.0), np.pi])
+            _, inv, cnt = np.unique(key, return_inverse=True, return_counts=True)
+            cand = np.flatnonzero(cnt[inv] >= n_ngb)
+            rows, first, counts = (np.unique(pos[cand], axis=0, return_index=True, return_counts=True) if cand.size
+                                   else (None, None, np.zeros(1, dtype=np.int64)))
             if counts.max() >= n_ngb:
                 k = int(np.argmax(counts))
                 raise ParticleError(
-                    f"{name}: {int(counts[k])} particles share the position {rows[k]} (particle {int(first[k])} "
+                    f"{name}: {int(counts[k])} particles share the position {rows[k]} (particle {int(cand[first[k]])} "
                     f"and others), at least n_neighbours = {n_ngb:g}: no smoothing length can enclose n_neighbours "
                     "of them; spread the particles in space"
                 )
