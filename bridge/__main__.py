@@ -29,6 +29,7 @@ with code 70 naming the last good checkpoint.
 from __future__ import annotations
 
 import argparse
+import math
 import json
 import os
 import sys
@@ -42,7 +43,16 @@ from .runner import EXIT_FAILED, EXIT_INTERRUPTED, Checkpointing, Interrupted, R
     restart_arguments
 
 FAST_SCENES = ("evrard", "explosion", "galaxy")
+# the options of `run` (the first ten are the FAST scenes'), and those each other scene uses
+_SCENE_OPTIONS = ("t_end", "n", "outputs", "integrator", "json", "snapshots", "set", "checkpoint",
+                  "checkpoint_every", "restart", "n_galaxy", "galaxy_code")
+_SCENE_OPTIONS_OF = {"cluster_in_galaxy": ("n", "t_end", "outputs", "n_galaxy", "galaxy_code"),
+                     "sod": ("t_end",), "sedov": ("n",), "plummer": ("n", "t_end", "outputs")}
 DEFAULT = {"scene": "galaxy", "n": 6000, "t_end": 10.0, "outputs": 5, "integrator": "both"}
+
+
+def _flag(option: str) -> str:
+    return "--" + option.replace("_", "-")
 
 
 def _run_cluster(args) -> None:
@@ -50,10 +60,12 @@ def _run_cluster(args) -> None:
 
     n = 500 if args.n is None else args.n
     t_end = 50.0 if args.t_end is None else args.t_end
-    rows = scene.run(t_end=t_end * u.Myr, n_cluster=n, n_galaxy=args.n_galaxy,
-                     galaxy_code=args.galaxy_code, outputs=5 if args.outputs is None else args.outputs)
+    n_galaxy = 1000 if args.n_galaxy is None else args.n_galaxy
+    galaxy_code = args.galaxy_code or "rebound"
+    rows = scene.run(t_end=t_end * u.Myr, n_cluster=n, n_galaxy=n_galaxy,
+                     galaxy_code=galaxy_code, outputs=5 if args.outputs is None else args.outputs)
     print(f"scene cluster_in_galaxy: Plummer cluster (N = {n}, DirectGravity) in a live Plummer galaxy "
-          f"(N = {args.n_galaxy}, {args.galaxy_code}), Bridge dt = 1 Myr, one-way coupling")
+          f"(N = {n_galaxy}, {galaxy_code}), Bridge dt = 1 Myr, one-way coupling")
     print(scene.table(rows))
 
 
@@ -191,8 +203,9 @@ def main(argv=None) -> int:
                      help="FAST scenes: checkpoint every wall-clock interval (30s, 10m, 1h) or model time (sim:0.5)")
     run.add_argument("--restart", default=None, metavar="FILE",
                      help="FAST scenes: continue the run stored in this checkpoint (to its t_end, or --t-end)")
-    run.add_argument("--n-galaxy", type=int, default=1000, help="cluster_in_galaxy: galaxy particles")
-    run.add_argument("--galaxy-code", choices=["rebound", "direct"], default="rebound")
+    run.add_argument("--n-galaxy", type=int, default=None, help="cluster_in_galaxy: galaxy particles (default 1000)")
+    run.add_argument("--galaxy-code", choices=["rebound", "direct"], default=None,
+                     help="cluster_in_galaxy: the galaxy's gravity code (default rebound)")
     rep = sub.add_parser("report", help="work-precision sweep of a FAST scene (FAST and Ind)")
     rep.add_argument("scene", choices=list(FAST_SCENES))
     rep.add_argument("--n", type=int, default=2000, help="particles (default 2000)")
@@ -223,8 +236,8 @@ def main(argv=None) -> int:
     if args.command == "report":
         from .report import sweep, write
 
-        if args.n <= 0 or args.t_end <= 0:
-            parser.error("--n and --t-end must be > 0")
+        if args.n <= 0 or not (math.isfinite(args.t_end) and args.t_end > 0):
+            parser.error("--n and --t-end must be finite and > 0")
         print(write(sweep(args.scene, args.n, args.t_end), args.scene, args.out, args.n, args.t_end))
         return 0
     if args.command is None:
@@ -235,10 +248,13 @@ def main(argv=None) -> int:
         return 0
     for field in ("t_end", "n", "n_galaxy", "outputs"):
         v = getattr(args, field)
-        if v is not None and v <= 0:
-            parser.error(f"--{field.replace('_', '-')} must be > 0")
-    if args.scene not in FAST_SCENES and (args.checkpoint or args.checkpoint_every or args.restart):
-        parser.error(f"--checkpoint, --checkpoint-every and --restart are for the FAST scenes {list(FAST_SCENES)}")
+        if v is not None and not (math.isfinite(v) and v > 0):
+            parser.error(f"--{field.replace('_', '-')} must be finite and > 0")
+    takes = _SCENE_OPTIONS_OF.get(args.scene, _SCENE_OPTIONS[:10])  # an option the scene would ignore is refused
+    ignored = [k for k in _SCENE_OPTIONS if getattr(args, k) is not None and k not in takes]
+    if ignored:
+        parser.error(f"scene {args.scene} takes {', '.join(map(_flag, takes))}; "
+                     f"{', '.join(map(_flag, ignored))} would be ignored")
     if args.scene == "cluster_in_galaxy":
         _run_cluster(args)
     elif args.scene == "sod":

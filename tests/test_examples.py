@@ -92,9 +92,15 @@ def test_report_writes_a_work_precision_table(tmp_path, capsys):
 def test_command_line_refuses_bad_arguments(capsys):
     from bridge.__main__ import main
 
-    with pytest.raises(SystemExit):
-        main(["run", "evrard", "--n", "0"])
-    assert "--n must be > 0" in capsys.readouterr().err
+    for argv, says in [(["run", "evrard", "--n", "0"], "--n must be finite and > 0"),
+                       (["run", "sedov", "--t-end", "nan"], "--t-end must be finite and > 0"),
+                       (["report", "evrard", "--t-end", "inf"], "--t-end must be finite and > 0"),
+                       (["run", "sod", "--n", "100"], "scene sod takes --t-end; --n would be ignored"),
+                       (["run", "plummer", "--set", "eps=0.1"], "--set would be ignored"),
+                       (["run", "galaxy", "--n-galaxy", "10"], "--n-galaxy would be ignored")]:
+        with pytest.raises(SystemExit):
+            main(argv)
+        assert says in capsys.readouterr().err, argv
 
 
 def test_bench_tree_prints_its_table():
