@@ -210,23 +210,26 @@ case("particles-dup-ids", lambda tmp: None, lambda _: Particles(3, id=[1, 1, 2])
 case("particles-float-ids", lambda tmp: None, lambda _: Particles(3, id=[1.5, 2, 3]), "id")
 case("particles-quantity-ids", lambda tmp: None, lambda _: Particles(3, id=[1, 2, 3] * u.kg), "id")
 case("particles-string-type", lambda tmp: None, lambda _: Particles(3, fields=("type",), type=["gas"] * 3), "type")
-for i in range(34):
+
+
+def draw_field_case(n_lo, n_hi):
+    """A random (field, converter, malformation, n, value) for the particle-field cases."""
     field = pick(FLOAT_FIELDS)
     conv = pick([None, CONV])
     kind = pick([k for k in FIELD_KINDS if field_kind_ok(field, k, conv)])
-    n = int(_rng.integers(1, 6))
-    value = malformed_field_value(field, n, conv, kind)
+    n = int(_rng.integers(n_lo, n_hi))
+    return field, conv, kind, n, malformed_field_value(field, n, conv, kind)
+
+
+for i in range(34):
+    field, conv, kind, n, value = draw_field_case(1, 6)
     extra = tuple(f for f in (field,) if f not in codes.particles.CORE_FIELDS)
     case(f"particles-init-{field}-{kind}", lambda tmp: None,
          lambda _, n=n, c=conv, f=field, v=value, e=extra: Particles(n, converter=c, fields=e, **{f: v}), field)
 
 # B. field assignment on an existing set ------------------------------------------------------
 for i in range(56):
-    field = pick(FLOAT_FIELDS)
-    conv = pick([None, CONV])
-    kind = pick([k for k in FIELD_KINDS if field_kind_ok(field, k, conv)])
-    n = int(_rng.integers(2, 8))
-    value = malformed_field_value(field, n, conv, kind)
+    field, conv, kind, n, value = draw_field_case(2, 8)
     through_subset = bool(_rng.integers(2)) and kind != "shape"
 
     def make(tmp, n=n, c=conv):
