@@ -194,17 +194,24 @@ def _staged_types(parts_by_type, converter, where: str):
     return dict(sorted(staged.items())), converter
 
 
-def _datasets_of(t: int, p, converter: NBodyUnits, file_units: _FileUnits, where: str) -> dict:
-    """{dataset name: (array in file units, attrs)} of one particle type, validated."""
-    owner = f"{where}: PartType{t}"
-    if t == 0:
-        for f in _GAS_FIELDS:
-            if f not in p.fields:
-                raise SnapshotError(f"{owner} (gas) has no field {f!r} ({_DATASET[f]}), which GADGET readers "
-                                    f"expect for gas; add it with add_field({f!r}) and fill it (SPH codes do)")
+def _check_gas_fields(owner: str, p, datasets: dict, readers: str) -> None:
+    """Gas must carry u, rho and h (SPH readers expect them); ``datasets`` names each one's dataset."""
+    for f in _GAS_FIELDS:
+        if f not in p.fields:
+            raise SnapshotError(f"{owner} (gas) has no field {f!r} ({datasets[f]}), which {readers} "
+                                f"expect for gas; add it with add_field({f!r}) and fill it (SPH codes do)")
+
+
+def _field_values(t: int, p, converter: NBodyUnits, file_units: _FileUnits, owner: str, stored: dict,
+                  code: str = "GADGET") -> list:
+    """[(field, array, dimension)] of one particle set in file units, validated, without touching any file.
+
+    Float fields are converted to ``file_units`` and multiplied by ``stored[field]`` (stored value / our
+    value, default 1) in one multiply; ``id`` comes as uint64 (``code``'s ParticleIDs are unsigned);
+    other integer fields pass through with dimension DIMENSIONLESS; ``type`` is checked, not returned."""
     if len(p) > np.iinfo(np.int32).max:
         raise SnapshotError(f"{owner}: {len(p)} particles exceed NumPart_ThisFile's int32; split the set")
-    out = {}
+    out = []
     for name in p.fields:
         spec = FIELDS[name]
         arr = p.raw(name)
@@ -215,18 +222,46 @@ def _datasets_of(t: int, p, converter: NBodyUnits, file_units: _FileUnits, where
             continue
         if name == "id":
             if len(arr) and arr.min() < 0:
-                raise SnapshotError(f"{owner}: particle {int(np.argmin(arr))} has a negative id; GADGET "
+                raise SnapshotError(f"{owner}: particle {int(np.argmin(arr))} has a negative id; {code} "
                                     "ParticleIDs are unsigned: give ids >= 0")
-            out[_DATASET["id"]] = (arr.astype(np.uint64), _scaling_attrs(DIMENSIONLESS, file_units))
+            out.append((name, arr.astype(np.uint64), DIMENSIONLESS))
             continue
         if spec.dtype is np.int64:
-            out[_DATASET.get(name, name)] = (arr, _scaling_attrs(DIMENSIONLESS, file_units))
+            out.append((name, arr, DIMENSIONLESS))
             continue
         check_finite(owner, **{name: arr})
         src = p.converter if p.converter is not None else converter
         factor = src.scale_si(spec.dim) / file_units.scale_si(spec.dim) if spec.dim != DIMENSIONLESS else 1.0
-        out[_DATASET.get(name, name)] = (arr * (factor * _STORED.get(name, 1.0)), _scaling_attrs(spec.dim, file_units))
+        out.append((name, arr * (factor * stored.get(name, 1.0)), spec.dim))
     return out
+
+
+def _datasets_of(t: int, p, converter: NBodyUnits, file_units: _FileUnits, where: str) -> dict:
+    """{dataset name: (array in file units, attrs)} of one particle type, validated."""
+    owner = f"{where}: PartType{t}"
+    if t == 0:
+        _check_gas_fields(owner, p, _DATASET, "GADGET readers")
+    return {_DATASET.get(name, name): (arr, _scaling_attrs(dim, file_units))
+            for name, arr, dim in _field_values(t, p, converter, file_units, owner, _STORED)}
+
+
+def _check_unique_ids(ids: list, where: str, code: str = "GADGET") -> None:
+    """ids (one array per type) must be unique across all types, as ``code``'s ParticleIDs are."""
+    ids = np.concatenate(ids)
+    if len(np.unique(ids)) != len(ids):
+        raise SnapshotError(f"{where}: particle ids repeat across types; {code} ParticleIDs are unique: "
+                            "copy() one of the sets to give it fresh ids")
+
+
+def _metadata_json(metadata, where: str) -> str:
+    """``metadata`` (a dict or None) as sorted JSON, or a SnapshotError naming the problem."""
+    if metadata is not None and not isinstance(metadata, dict):
+        raise SnapshotError(f"{where}: metadata must be a dict, got {type(metadata).__name__}")
+    try:
+        return json.dumps({} if metadata is None else metadata, sort_keys=True, allow_nan=False)
+    except (TypeError, ValueError) as exc:
+        raise SnapshotError(f"{where}: metadata must be a JSON-serialisable dict of finite values ({exc}); "
+                            "convert Quantities with .to_value(unit) first") from None
 
 
 def _scalar(value, dim: Dim, converter: NBodyUnits, file_units: _FileUnits, name: str, where: str) -> float:
@@ -261,18 +296,9 @@ def write_snapshot(path, parts_by_type, time, converter: NBodyUnits | None = Non
         raise SnapshotError(f"{where}: directory {final.parent} does not exist; create it first")
     t_file = _scalar(time, TIME, converter, file_units, "time", where)
     box_file = _scalar(box_size, LENGTH, converter, file_units, "box_size", where)
-    if metadata is not None and not isinstance(metadata, dict):
-        raise SnapshotError(f"{where}: metadata must be a dict, got {type(metadata).__name__}")
-    try:
-        meta_json = json.dumps({} if metadata is None else metadata, sort_keys=True, allow_nan=False)
-    except (TypeError, ValueError) as exc:
-        raise SnapshotError(f"{where}: metadata must be a JSON-serialisable dict of finite values ({exc}); "
-                            "convert Quantities with .to_value(unit) first") from None
+    meta_json = _metadata_json(metadata, where)
     data = {t: _datasets_of(t, p, converter, file_units, where) for t, p in staged.items() if len(p)}
-    ids = np.concatenate([d["ParticleIDs"][0] for d in data.values()])
-    if len(np.unique(ids)) != len(ids):
-        raise SnapshotError(f"{where}: particle ids repeat across types; GADGET ParticleIDs are unique: "
-                            "copy() one of the sets to give it fresh ids")
+    _check_unique_ids([d["ParticleIDs"][0] for d in data.values()], where)
 
     counts = np.zeros(6, np.int64)
     for t, p in staged.items():
@@ -299,8 +325,13 @@ def write_snapshot(path, parts_by_type, time, converter: NBodyUnits | None = Non
         "metadata": meta_json,
     }
 
+    return _write_file(final, {"Header": header, "Parameters": parameters, _GROUP: ours}, data)
+
+
+def _write_file(final: Path, groups: dict, data: dict) -> Path:
+    """Attribute-only ``groups`` and the ``PartType{t}`` datasets of ``data``, written atomically."""
     with atomic_path(final) as tmp, h5py.File(tmp, "w") as f:
-        for group, attrs in (("Header", header), ("Parameters", parameters), (_GROUP, ours)):
+        for group, attrs in groups.items():
             g = f.create_group(group)
             for k, v in attrs.items():
                 g.attrs[k] = v
