@@ -20,6 +20,8 @@ writer/reader. Each case is its own test and asserts
 from __future__ import annotations
 
 import dataclasses
+import faulthandler
+import sys
 from typing import Any, Callable
 
 import astropy.units as u
@@ -31,6 +33,7 @@ from codes import nbody, nbody_units
 from codes.errors import CodeError
 from codes.interface import GravityCode
 from codes.particles import FIELDS, Particles
+from helpers import tol
 
 FUZZ_SEED = 20261212
 CONV = nbody_units(mass=1 * u.Msun, length=1 * u.au)
@@ -709,11 +712,18 @@ def test_enough_cases():
 
 
 @pytest.mark.parametrize("c", CASES, ids=[c.id for c in CASES])
-def test_malformed_input_is_refused(c: Case, tmp_path):
+def test_malformed_input_is_refused(c: Case, tmp_path, capfd):
     target = c.make(tmp_path)
     before = _bridge_state(target) if type(target).__name__ == "Bridge" else state_of(target)
-    with pytest.raises(Exception) as info:
-        c.act(target)
+    # a malformed input once made rebound spin forever inside C: end the run with a traceback on
+    # the real stderr instead of hanging CI (a Python-level alarm cannot interrupt a C loop)
+    with capfd.disabled():
+        faulthandler.dump_traceback_later(tol("fuzz.case_seconds"), exit=True, file=sys.__stderr__)
+        try:
+            with pytest.raises(Exception) as info:
+                c.act(target)
+        finally:
+            faulthandler.cancel_dump_traceback_later()
     exc = info.value
     assert isinstance(exc, CodeError), f"undocumented exception {type(exc).__name__}: {exc}"
     msg = str(exc)
