@@ -231,7 +231,7 @@ class Bridge(System, GravityField):
         t = to_code(t_end, TIME, self.converter, "Bridge.evolve_model(t_end)")
         if t.shape != ():
             raise TimeError(f"Bridge.evolve_model: t_end must be one time, got shape {t.shape}")
-        self.evolve(float(t))
+        self.evolve(check_target_time("Bridge", float(t), self._t, snap=True))
 
     def evolve(self, t_end: float) -> None:
         t_end = check_target_time("Bridge", t_end, self._t)

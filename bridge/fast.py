@@ -45,6 +45,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from codes import checks
 from codes.errors import ParameterError, StateError, TimeError
 from codes.interface import HydroCode, System, check_target_time
 from codes.particles import Particles
@@ -84,10 +85,12 @@ class FAST:
                                  f"got {type(gravity).__name__}")
         if len(gravity.masses):
             raise ParameterError("the gravity code must start empty: FAST gives it every system's particles")
+        if isinstance(dt_max, (bool, np.bool_)):
+            raise ParameterError(f"dt_max must be one finite number > 0, got {dt_max!r}")
         dt_max = to_code(dt_max, TIME, gravity.converter, "FAST dt_max")
         for name, v in (("dt_max", dt_max), ("step_factor", step_factor)):
             v = np.asarray(v)
-            if not (v.shape == () and v.dtype.kind in "iuf" and np.isfinite(v) and v > 0):
+            if not (checks.is_real_number(v[()]) and np.isfinite(v) and v > 0):
                 raise ParameterError(f"{name} must be one finite number > 0, got {v!r}")
         if not (_is_int(max_level) and 1 <= max_level <= 50):
             raise ParameterError(f"max_level must be an integer within 1..50, got {max_level!r}")

@@ -7,18 +7,28 @@ over the M particles addressed; they turn malformed input into a
 
 from __future__ import annotations
 
+import astropy.units as u
 import numpy as np
 
 from .errors import ParameterError, ParticleError
 
-__all__ = ["converter", "indices", "numbers", "real_array", "real_scalar", "seed"]
+__all__ = ["converter", "indices", "is_real_number", "numbers", "real_array", "real_scalar", "seed"]
+
+
+def _as_array(where: str, name: str, value, error: type) -> np.ndarray:
+    try:
+        return np.asarray(value)
+    except (TypeError, ValueError) as exc:  # ragged lists, unconvertible objects
+        raise error(f"{where}: {name} cannot be read as an array ({exc})") from None
 
 
 def indices(where: str, idx, n: int, unique: bool = False) -> np.ndarray | None:
     """``idx`` as int64 positions into a set of ``n`` (None stays None: all particles)."""
     if idx is None:
         return None
-    a = np.asarray(idx)
+    a = _as_array(where, "indices", idx, ParticleError)
+    if a.size == 0 and a.ndim == 1 and a.dtype.kind in "biuf":  # [] is float64 to NumPy
+        return np.empty(0, dtype=np.int64)
     if a.dtype.kind not in "iu" or a.ndim != 1:
         raise ParticleError(f"{where}: indices must be a 1-d integer array, got {a.dtype} with shape {a.shape}")
     a = a.astype(np.int64, copy=False)
@@ -32,8 +42,10 @@ def indices(where: str, idx, n: int, unique: bool = False) -> np.ndarray | None:
 def real_array(where: str, name: str, value, shape: tuple, broadcast: bool = False, allow_inf: bool = False,
                error: type = ParticleError) -> np.ndarray:
     """``value`` as a finite (or, with ``allow_inf``, non-NaN) float64 array of ``shape``
-    (or broadcast to it when ``broadcast``)."""
-    a = np.asarray(value)
+    (or broadcast to it when ``broadcast``). Values are code units: Quantities are refused."""
+    if isinstance(value, u.Quantity):
+        raise error(f"{where}: {name} is a Quantity ({value.unit}); this entry point takes code units")
+    a = _as_array(where, name, value, error)
     if a.dtype.kind not in "biuf":
         raise error(f"{where}: {name} must be real numbers, got {a.dtype}")
     a = a.astype(np.float64, copy=False)
@@ -51,15 +63,25 @@ def real_array(where: str, name: str, value, shape: tuple, broadcast: bool = Fal
 
 def numbers(where: str, name: str, value, error: type = ParameterError) -> np.ndarray:
     """``value`` (a number or an array of them, no units) as float64; text, objects and complex are refused."""
-    a = np.asarray(value)
+    a = _as_array(where, name, value, error)
     if a.dtype.kind not in "biuf":
         raise error(f"{where}: {name} must be real numbers, got {type(value).__name__} {value!r:.60}")
     return a.astype(np.float64, copy=False)
 
 
+def is_real_number(value) -> bool:
+    """One real number: a Python or NumPy int or float, or a 0-d array of one (bools, text and
+    Quantities are not)."""
+    if isinstance(value, (bool, np.bool_)) or isinstance(value, u.Quantity):
+        return False
+    if isinstance(value, (int, float, np.integer, np.floating)):
+        return True
+    return isinstance(value, np.ndarray) and value.shape == () and value.dtype.kind in "iuf"
+
+
 def real_scalar(where: str, name: str, value, error: type = ParameterError) -> float:
     """``value`` as one finite float (bools and text are refused)."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+    if not is_real_number(value):
         raise error(f"{where}: {name} must be one real number, got {type(value).__name__} {value!r:.60}")
     if not np.isfinite(value):
         raise error(f"{where}: {name} must be finite, got {value}")

@@ -25,6 +25,7 @@ from typing import Any, Callable, NamedTuple
 
 import numpy as np
 
+from . import checks
 from .errors import CodeError, ParameterError, ParticleError, StateError, TimeError, UnitError
 from .units import (
     ACCELERATION,
@@ -105,7 +106,11 @@ class Parameters:
 
     def _coerce(self, p: Parameter, value):
         if value is None:
+            if p.default is not None:
+                raise ParameterError(f"{self._owner}.parameters.{p.name} cannot be None (default {p.default!r})")
             return None
+        if isinstance(value, np.ndarray) and value.shape == () and value.dtype.kind in "iuf":
+            value = value.item()  # a 0-d array is its number
         if p.choices is not None:
             if value not in p.choices:
                 raise ParameterError(
@@ -118,8 +123,10 @@ class Parameters:
             value = float(arr)
             if not np.isfinite(value):
                 raise ParameterError(f"{self._owner}.parameters.{p.name} must be finite, got {value}")
-        elif isinstance(p.default, float) and not (_is_real(value) and np.isfinite(value)):
+        elif isinstance(p.default, float) and not (checks.is_real_number(value) and np.isfinite(value)):
             raise ParameterError(f"{self._owner}.parameters.{p.name} = {value!r}: must be a finite real number")
+        elif type(p.default) is int and isinstance(value, (bool, np.bool_)):
+            raise ParameterError(f"{self._owner}.parameters.{p.name} = {value!r}: must be an integer, not a bool")
         if p.check is not None:
             err = p.check(value)
             if err:
@@ -155,11 +162,6 @@ class Parameters:
     def __repr__(self) -> str:
         body = ", ".join(f"{k}={self.quantity(k)!r}" for k in self._values)
         return f"<{self._owner} parameters: {body}>"
-
-
-def _is_real(v) -> bool:
-    """A plain real number (bools and text are not)."""
-    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
 
 
 def positive(v) -> str | None:
@@ -284,7 +286,7 @@ class Code(abc.ABC):
         t = to_code(t_end, TIME, self.converter, f"{self.name}.evolve_model(t_end)")
         if t.shape != ():
             raise TimeError(f"{self.name}.evolve_model: t_end must be one time, got shape {t.shape}")
-        self.evolve(check_target_time(self.name, float(t), self.time))
+        self.evolve(check_target_time(self.name, float(t), self.time, snap=True))
 
     @property
     def kinetic_energy(self):
@@ -297,20 +299,22 @@ class Code(abc.ABC):
 _ROUNDTRIP_REL = 1e-12
 
 
-def check_target_time(name: str, t, now: float) -> float:
+def check_target_time(name: str, t, now: float, snap: bool = False) -> float:
     """The time to evolve to: a finite real number of code units, not before ``now``.
 
-    Round-trip noise snaps to ``now``. Every ``evolve`` (the code-unit entry
-    point that bridges call) starts with this, so a NaN, a string or a Quantity
-    is refused before a code is touched (rebound would spin forever on NaN).
+    Every ``evolve`` (the code-unit entry point that bridges call, on exact tick
+    grids) starts with this, so a NaN, a string or a Quantity is refused before
+    a code is touched (rebound would spin forever on NaN). With ``snap``
+    (``evolve_model``, after a unit conversion) round-trip noise snaps to ``now``;
+    without it a step of one tick, however short, is a step.
     """
-    if isinstance(t, (bool, np.bool_)) or not isinstance(t, (int, float, np.integer, np.floating)):
+    if not checks.is_real_number(t):
         raise TimeError(f"{name}: t_end must be a real number in code units, got {type(t).__name__} {t!r} "
                         "(pass Quantities to evolve_model)")
     t = float(t)
     if not np.isfinite(t):
         raise TimeError(f"{name}: t_end must be finite, got {t}")
-    if abs(t - now) <= _ROUNDTRIP_REL * max(1.0, abs(now)):
+    if snap and abs(t - now) <= _ROUNDTRIP_REL * max(1.0, abs(now)):
         return now
     if t < now:
         raise TimeError(f"{name}: t_end = {t} is earlier than model_time = {now}; codes do not run backwards")

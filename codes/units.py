@@ -217,9 +217,9 @@ def to_code(value, dim: Dim, converter: NBodyUnits | None, field: str) -> np.nda
     Quantity needs a converter; a Quantity of the wrong dimension is refused with
     a :class:`UnitError` naming the field.
     """
-    if np.iscomplexobj(value):  # numpy would drop the imaginary part with only a warning
-        raise UnitError(f"{field}: got complex numbers; give real values")
     if isinstance(value, u.Quantity):
+        if value.dtype.kind == "c":  # numpy would drop the imaginary part with only a warning
+            raise UnitError(f"{field}: got complex numbers; give real values")
         kind, scale, got = _decompose(value.unit, field, dim)
         if got != dim:
             raise UnitError(
@@ -234,11 +234,17 @@ def to_code(value, dim: Dim, converter: NBodyUnits | None, field: str) -> np.nda
                 )
             arr = arr / converter.scale_si(dim)
         return arr
-    if isinstance(value, (str, bytes)) or np.asarray(value).dtype.kind in "USV":
+    try:
+        probe = np.asarray(value)
+    except (TypeError, ValueError) as exc:  # ragged lists, lists of Quantities
+        raise UnitError(f"{field}: cannot read {type(value).__name__} as numbers ({exc})") from exc
+    if probe.dtype.kind == "c":  # numpy would drop the imaginary part with only a warning
+        raise UnitError(f"{field}: got complex numbers; give real values")
+    if probe.dtype.kind in "USV":
         raise UnitError(f"{field}: got text {value!r}; give numbers (or a Quantity)")
     try:
-        return np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
+        return np.asarray(probe, dtype=np.float64)
+    except (TypeError, ValueError) as exc:  # objects
         raise UnitError(f"{field}: cannot read {type(value).__name__} as numbers ({exc})") from exc
 
 

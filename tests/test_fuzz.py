@@ -702,8 +702,64 @@ for label, kw, field in [("n-zero", dict(n=0), "n = 0"), ("cfl-nan", dict(n=30, 
                          ("seed-negative", dict(n=30, seed=-2), "seed")]:
     case(f"scene-galaxy-{label}", lambda tmp: None, lambda _, kw=kw: galaxy_scene.build(**kw), field)
 
+# N. found by review: lists of Quantities, ragged lists, bools for counts, None for required values,
+# repeated or Quantity kicks, a None seed, an unhashable kernel name
+case("particles-quantity-list", lambda tmp: None,
+     lambda _: Particles(2, converter=CONV, mass=[1 * u.Msun, 2 * u.Msun]), "mass")
+case("particles-ragged", lambda tmp: None, lambda _: Particles(2, position=[[1, 2, 3], [1, 2]]), "position")
+for name, param in [("sph", "max_level"), ("sph", "limiter_levels"), ("tree", "leaf_size"), ("tree", "threads")]:
+    case(f"param-{name}-{param}-bool", lambda tmp, n=name: make_code(n),
+         lambda code, k=param: setattr(code.parameters, k, True), param)
+for name, param in [("sph", "cfl"), ("tree", "theta"), ("direct", "epsilon")]:
+    case(f"param-{name}-{param}-none", lambda tmp, n=name: make_code(n),
+         lambda code, k=param: setattr(code.parameters, k, None), param)
+for name in [n for n in CODE_NAMES if n != "sph"]:
+    case(f"kick-{name}-repeated-index", lambda tmp, n=name: make_code(n),
+         lambda code: code.kick(np.array([1, 1]), np.ones((2, 3))), "unique")
+    case(f"kick-{name}-quantity-dv", lambda tmp, n=name: make_code(n),
+         lambda code: code.kick(None, np.ones((6, 3)) * u.km / u.s), "dv")
+case("scene-galaxy-seed-none", lambda tmp: None, lambda _: galaxy_scene.build(n=30, seed=None), "seed")
+
+
+def _swift_kernel_list(t):
+    from codes.io import write_swift_snapshot
+
+    try:
+        write_swift_snapshot(t["path"], {1: t["stars"]}, 1.0, kernel=["cubic"])
+    finally:
+        check_file(t)
+
+
+case("write_swift_snapshot-kernel-list", snap_target, _swift_kernel_list, "kernel")
+
 
 # --------------------------------------------------------------------------- the test
+
+
+def test_valid_edge_inputs_are_accepted():
+    # the other side of the checks: 0-d arrays are numbers, [] is an empty index list,
+    # a step of one tick is a step
+    from codes.collisionless import Collisionless
+    from codes.hydro import SPH
+    from codes.gravity import TreeGravity
+
+    c = Collisionless()
+    c.particles.add_particles(star_set())
+    c.evolve(np.array(0.5))
+    assert c.time == 0.5
+    sph = SPH(cfl=np.array(0.2), gamma=np.array(1.4))
+    assert sph.parameters.cfl == 0.2 and isinstance(sph.parameters.gamma, float)
+    assert TreeGravity(theta=np.float32(0.5), leaf_size=np.int64(4)).parameters.leaf_size == 4
+    g = make_code("tree")
+    v = g.particles.raw("velocity").copy()
+    g.kick([], np.zeros((0, 3)))
+    assert np.array_equal(g.particles.raw("velocity"), v)
+    gas = SPH(timestep=0.25, max_level=40)
+    gas.particles.add_particles(codes.ic.evrard(300))
+    gas.evolve(0.25)
+    tick = 0.25 / 2**40
+    gas.evolve(0.25 + 4 * tick)  # 1e-12 after a time of 0.25: not round-off to snap away
+    assert gas.time == 0.25 + 4 * tick
 
 
 def test_enough_cases():

@@ -72,6 +72,8 @@ def build(n: int = DEFAULTS["n"], integrator: str = "fast", cfl: float = 0.3, st
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 3:
         raise ParameterError(f"galaxy scene: n = {n!r}; give the number of gas particles, an integer >= 3 "
                              "(the scene adds 4n/3 dark-matter and n/3 star particles)")
+    if seed is None:
+        raise ParameterError("galaxy scene: seed must be an integer >= 0 (the feedback's seed is seed + 1)")
     checks.seed("galaxy scene", seed)
     n_halo, n_disk, n_gas = components(n)
     cooling = Cooling(UNITS, T_floor=T_FLOOR)

@@ -78,7 +78,7 @@ class ParticleSystem(Code, System):
     def kick(self, indices, dv) -> None:
         self._check_running()
         v = self.velocities
-        indices = checks.indices(f"{self.name}.kick", indices, len(v))
+        indices = checks.indices(f"{self.name}.kick", indices, len(v), unique=True)
         n = len(v) if indices is None else len(indices)
         dv = checks.real_array(f"{self.name}.kick", "dv", dv, (n, 3))
         if indices is None:

@@ -207,23 +207,23 @@ class SPH(HydroCode):
                     f"{name}: particle {i} has position[{k}] = {pos[i, k]} outside the periodic box [0, {L[k]}); "
                     "wrap positions into the box first (np.mod(x, box))"
                 )
-        n_ngb = self._n_ngb
-        if len(pos) >= n_ngb:
-            # n_neighbours or more particles at one point: no smoothing length encloses n_neighbours there.
-            # Coincident particles share any fixed combination of their coordinates, so a 1-d count of
-            # one (cheap) bounds the groups; the exact row count runs only on the candidates it leaves.
-            key = pos @ np.array([1.0, np.sqrt(2.0), np.pi])
+        if len(pos) > 1:
+            # coincident particles have r_ij = 0 in the pair terms (grad W / r: NaN) and, from a few on,
+            # no smoothing length encloses n_neighbours of them: refuse any. Coincident rows share any
+            # fixed combination of their coordinates, so a 1-d count of one (cheap, elementwise, so
+            # identical rows give identical keys) picks the candidates for the exact row count.
+            key = pos[:, 0] + np.sqrt(2.0) * pos[:, 1] + np.pi * pos[:, 2]
             _, inv, cnt = np.unique(key, return_inverse=True, return_counts=True)
-            cand = np.flatnonzero(cnt[inv] >= n_ngb)
-            rows, first, counts = (np.unique(pos[cand], axis=0, return_index=True, return_counts=True) if cand.size
-                                   else (None, None, np.zeros(1, dtype=np.int64)))
-            if counts.max() >= n_ngb:
-                k = int(np.argmax(counts))
-                raise ParticleError(
-                    f"{name}: {int(counts[k])} particles share the position {rows[k]} (particle {int(cand[first[k]])} "
-                    f"and others), at least n_neighbours = {n_ngb:g}: no smoothing length can enclose n_neighbours "
-                    "of them; spread the particles in space"
-                )
+            cand = np.flatnonzero(cnt[inv] > 1)
+            if cand.size:
+                rows, first, counts = np.unique(pos[cand], axis=0, return_index=True, return_counts=True)
+                if counts.max() > 1:
+                    k = int(np.argmax(counts))
+                    raise ParticleError(
+                        f"{name}: {int(counts[k])} particles share the position {rows[k]} (particle "
+                        f"{int(cand[first[k]])} and others); SPH needs distinct positions (the pair terms "
+                        "divide by the distance): spread the particles in space"
+                    )
 
     def _particles_modified(self, name: str) -> None:
         self._dirty = True

@@ -52,8 +52,8 @@ and ``SmoothingLengths`` holds that h (SWIFT's hydro_io.h: "Smoothing lengths
 (codes/hydro/kernels.py), so the file holds h_SWIFT = 2 h / gamma for the kernel
 the gas was run with (``kernel=``; gamma = sqrt(10/3), sqrt(15/4), sqrt(39/8),
 the exact values behind SWIFT's constants): the same support H in SWIFT's
-convention (1.0954 h for the cubic spline). swiftsimio's SPH images take
-H = 1.936492 h (its Wendland C2 gamma) for every file.
+convention (1.0954 h for the cubic spline). swiftsimio's SPH images take their
+own gamma whatever the file says (docs/io.md).
 """
 
 from __future__ import annotations
@@ -172,7 +172,7 @@ def write_swift_snapshot(path, parts_by_type, time, converter: NBodyUnits | None
             raise SnapshotError(f"{where}: particle type {t} has no SWIFT counterpart (SWIFT's PartType2 is "
                                 "background dark matter, PartType3 sinks, not GADGET's disk and bulge); give the "
                                 f"particles as one of {sorted(_TYPES)} ({', '.join(_TYPES.values())})")
-    if kernel not in KERNEL_GAMMA:
+    if not isinstance(kernel, str) or kernel not in KERNEL_GAMMA:
         raise SnapshotError(f"{where}: kernel={kernel!r}; choose the gas's SPH kernel, one of {list(KERNELS)}")
     gamma = KERNEL_GAMMA[kernel]
     if not final.parent.is_dir():
