@@ -30,7 +30,7 @@ import numpy as np
 
 from codes import checks
 from codes.errors import ParameterError, ParticleError, StateError, TimeError, UnitError
-from codes.interface import Code, Field, GravityField, System, check_target_time
+from codes.interface import Code, Field, GravityField, System, check_target_time, model_target_time
 from codes.timeline import Timeline
 from codes.units import (
     ACCELERATION,
@@ -228,10 +228,7 @@ class Bridge(System, GravityField):
 
     def evolve_model(self, t_end) -> None:
         """Advance every system to exactly ``t_end`` (Quantity, or a number in bridge code units)."""
-        t = to_code(t_end, TIME, self.converter, "Bridge.evolve_model(t_end)")
-        if t.shape != ():
-            raise TimeError(f"Bridge.evolve_model: t_end must be one time, got shape {t.shape}")
-        self.evolve(check_target_time("Bridge", float(t), self._t, snap=True))
+        self.evolve(model_target_time("Bridge", t_end, self.converter, self._t))
 
     def evolve(self, t_end: float) -> None:
         t_end = check_target_time("Bridge", t_end, self._t)

@@ -57,10 +57,6 @@ __all__ = ["FAST", "FASTCounters", "INTEGRATORS"]
 INTEGRATORS = ("fast", "ind")
 
 
-def _is_int(v) -> bool:
-    return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
-
-
 @dataclass
 class FASTCounters:
     """The paper's Table 2 (work) and Table 1 (wall time) of one run."""
@@ -92,9 +88,9 @@ class FAST:
             v = np.asarray(v)
             if not (checks.is_real_number(v[()]) and np.isfinite(v) and v > 0):
                 raise ParameterError(f"{name} must be one finite number > 0, got {v!r}")
-        if not (_is_int(max_level) and 1 <= max_level <= 50):
+        if not (checks.is_integer(max_level) and 1 <= max_level <= 50):
             raise ParameterError(f"max_level must be an integer within 1..50, got {max_level!r}")
-        if not (_is_int(max_ratio_level) and 0 <= max_ratio_level <= max_level):
+        if not (checks.is_integer(max_ratio_level) and 0 <= max_ratio_level <= max_level):
             raise ParameterError(f"max_ratio_level must be an integer within 0..max_level, got {max_ratio_level!r}")
         systems = list(systems)
         if not systems or not all(isinstance(s, System) for s in systems):

@@ -12,7 +12,7 @@ import numpy as np
 
 from .errors import ParameterError, ParticleError
 
-__all__ = ["converter", "indices", "is_real_number", "numbers", "real_array", "real_scalar", "seed"]
+__all__ = ["converter", "indices", "is_integer", "is_real_number", "numbers", "real_array", "real_scalar", "seed"]
 
 
 def _as_array(where: str, name: str, value, error: type) -> np.ndarray:
@@ -69,6 +69,11 @@ def numbers(where: str, name: str, value, error: type = ParameterError) -> np.nd
     return a.astype(np.float64, copy=False)
 
 
+def is_integer(value) -> bool:
+    """A Python or NumPy integer (bools are not)."""
+    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+
+
 def is_real_number(value) -> bool:
     """One real number: a Python or NumPy int or float, or a 0-d array of one (bools, text and
     Quantities are not)."""
@@ -99,7 +104,6 @@ def converter(where: str, value, error: type = ParameterError):
 
 def seed(where: str, value, error: type = ParameterError):
     """A seed for numpy.random.default_rng: None or an integer >= 0."""
-    if value is not None and (isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer))
-                              or value < 0):
+    if value is not None and not (is_integer(value) and value >= 0):
         raise error(f"{where}: seed must be an integer >= 0 (or None), got {value!r}")
     return value

@@ -55,6 +55,7 @@ __all__ = [
     "GravityCode",
     "HydroCode",
     "check_target_time",
+    "model_target_time",
 ]
 
 
@@ -283,10 +284,7 @@ class Code(abc.ABC):
         """Advance to exactly ``t_end`` (Quantity, or a number in code units)."""
 
         self._check_running()
-        t = to_code(t_end, TIME, self.converter, f"{self.name}.evolve_model(t_end)")
-        if t.shape != ():
-            raise TimeError(f"{self.name}.evolve_model: t_end must be one time, got shape {t.shape}")
-        self.evolve(check_target_time(self.name, float(t), self.time, snap=True))
+        self.evolve(model_target_time(self.name, t_end, self.converter, self.time))
 
     @property
     def kinetic_energy(self):
@@ -319,6 +317,14 @@ def check_target_time(name: str, t, now: float, snap: bool = False) -> float:
     if t < now:
         raise TimeError(f"{name}: t_end = {t} is earlier than model_time = {now}; codes do not run backwards")
     return t
+
+
+def model_target_time(name: str, t_end, converter, now: float) -> float:
+    """``evolve_model``'s t_end (a Quantity, or a number in code units) as a checked code-unit time."""
+    t = to_code(t_end, TIME, converter, f"{name}.evolve_model(t_end)")
+    if t.shape != ():
+        raise TimeError(f"{name}.evolve_model: t_end must be one time, got shape {t.shape}")
+    return check_target_time(name, float(t), now, snap=True)
 
 
 class GravityCode(Code, System, GravityField):

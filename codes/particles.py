@@ -294,9 +294,7 @@ class Particles(_ParticleView):
         if not sets:
             raise ParticleError("concatenate needs at least one particle set")
         for s in sets:
-            if not isinstance(s, _ParticleView):
-                raise ParticleError(f"expected a Particles set, got {type(s).__name__}; "
-                                    "build one with Particles(n, mass=..., position=..., velocity=...)")
+            _require_set(s, "concatenate")
         conv = sets[0].converter
         names = []
         for s in sets:
@@ -323,15 +321,19 @@ class Particles(_ParticleView):
 
     def add_particles(self, other: _ParticleView) -> "ParticlesSubset":
         """Append copies of ``other`` (converted to this set's units); returns the new members."""
-        if not isinstance(other, _ParticleView):
-            raise ParticleError(f"add_particles: expected a Particles set, got {type(other).__name__}; "
-                                "build one with Particles(n, mass=..., position=..., velocity=...)")
+        _require_set(other, "add_particles")
         if self._listener is not None:
             return self._listener._add_particles(other)
         merged = Particles.concatenate([self, other])
         self._data = merged._data
         old, self._n = self._n, merged._n
         return self[old:]
+
+
+def _require_set(value, where: str) -> None:
+    if not isinstance(value, _ParticleView):
+        raise ParticleError(f"{where}: expected a Particles set, got {type(value).__name__}; "
+                            "build one with Particles(n, mass=..., position=..., velocity=...)")
 
 
 class ParticlesSubset(_ParticleView):

@@ -69,7 +69,7 @@ def build(n: int = DEFAULTS["n"], integrator: str = "fast", cfl: float = 0.3, st
           theta: float = 0.5, eps: float = 0.1, dt_max: float = 0.25, sn_rate=DEFAULTS["sn_rate"],
           seed: int = 0, max_ratio_level: int = 10):
     """The scene's codes: gas (SPH + cooling + feedback), halo and stars (collisionless), tree, FAST."""
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 3:
+    if not (checks.is_integer(n) and n >= 3):
         raise ParameterError(f"galaxy scene: n = {n!r}; give the number of gas particles, an integer >= 3 "
                              "(the scene adds 4n/3 dark-matter and n/3 star particles)")
     if seed is None:

@@ -36,7 +36,7 @@ def plummer(n: int, seed: int | None = 0, mass: float = 1.0, converter=None) -> 
     """``n`` equal-mass particles of a Plummer sphere (total mass ``mass``, Henon units).
 
     With a ``converter`` the set carries it, so its values read out in physical units."""
-    if isinstance(n, (bool, np.bool_)) or not isinstance(n, (int, np.integer)) or n < 1:
+    if not (checks.is_integer(n) and n >= 1):
         raise ParticleError(f"plummer: n must be an integer >= 1, got {n!r}")
     mass = checks.real_scalar("plummer", "mass", mass)
     if mass <= 0:

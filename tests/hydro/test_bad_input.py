@@ -61,6 +61,18 @@ def test_all_coincident_particles():
         fresh().particles.add_particles(p)
 
 
+def test_two_coincident_particles_are_refused():
+    # r_ij = 0 in the pair terms: even two particles at one point give NaN forces
+    p = gas(6)
+    x = p.raw("position").copy()
+    x[37] = x[11]
+    p.position = x
+    code = fresh()
+    with pytest.raises(ParticleError, match=r"2 particles share the position .* \(particle 11 and others\)"):
+        code.particles.add_particles(p)
+    assert len(code.particles) == 0
+
+
 def test_too_many_neighbours_is_an_error_and_changes_nothing():
     p = gas(8)
     x = p.raw("position").copy()
