@@ -1,7 +1,6 @@
 """FAST: self-gravity split from hydrodynamics, on its own longer per-particle steps.
 
-Saitoh & Makino (2010, PASJ 62, 301); design.md section 3, fast-notes.md
-sections 3-5. For one gas particle and one gravity step dt_g = 2^m dt_h the
+Saitoh & Makino (2010, PASJ 62, 301), sec. 3 and their Fig. 1. For one gas particle and one gravity step dt_g = 2^m dt_h the
 operator sequence is
 
     G(dt_g / 2) [U(dt_h / 2) T(dt_h) U(dt_h / 2)]^(2^m) G(dt_g / 2)
@@ -14,11 +13,13 @@ Who does what:
 * this class owns the gravity steps: a level k_g per particle (dt_g =
   dt_max / 2^k_g on the shared integer timeline), the start tick of each
   gravity step and the gravity acceleration a_g of its last evaluation;
-* the hydro code (:class:`codes.hydro.SPH`) owns the hydro steps and sub-cycles
+* the hydro code (a :class:`codes.interface.BlockStepHydro`, e.g.
+  :class:`codes.hydro.SPH`) owns the hydro steps and sub-cycles
   inside; its step ceilings are set to the gravity steps, so dt_h <= dt_g and,
   both being on one binary grid, the hydro steps tile every gravity step;
 * a :class:`codes.collisionless.Collisionless` system drifts;
-* the gravity code (:class:`codes.gravity.TreeGravity`) holds every particle
+* the gravity code (a :class:`codes.interface.BlockStepGravity`:
+  TreeGravity, DirectGravity or ReboundGravity) holds every particle
   of every system as a source and answers ``accelerations(targets,
   positions)`` for the gravity-active particles only, at the positions all
   particles have at that moment (the hydro code's are predicted).
@@ -34,8 +35,16 @@ half kick; the gas gets its new step ceilings.
 codes: a gas particle's gravity step is its hydro step (dt = min(dt_g,
 dt_h), gravity at every hydro step), collisionless particles as in FAST.
 
-Energies are meaningful only where everything is synchronised: at the ends
-of ``evolve`` calls (``energy()``).
+Every step rule (levels, alignment, growth, the gravity/hydro ceiling, sync
+points) is a function of :mod:`codes.timeline`. ``evolve(t)`` ends exactly at
+any t: eras end on multiples of dt_max, and a t off that ladder is made a sync
+point by running the last stretch on a ladder rescaled to end there
+(:func:`codes.timeline.final_ladder`; level-0 step in (dt_max / 2, dt_max]).
+
+FAST is itself a :class:`codes.interface.System` and a gravity field, so it
+can sit in a :class:`bridge.Bridge` beside other codes (kicked by an external
+field, or as a partner). Energies are meaningful only where everything is
+synchronised: at the ends of ``evolve`` calls (``energy()``).
 """
 
 from __future__ import annotations
@@ -46,11 +55,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from codes import checks
+from codes import timeline as tl
 from codes.errors import ParameterError, StateError, TimeError
-from codes.interface import HydroCode, System, check_target_time
+from codes.interface import (BlockStepGravity, BlockStepHydro, Field, GravityField, HydroCode, System,
+                             check_target_time, model_target_time)
 from codes.particles import Particles
-from codes.timeline import SNAP
-from codes.units import TIME, to_code
+from codes.units import ENERGY, TIME, from_code, to_code
 
 __all__ = ["FAST", "FASTCounters", "INTEGRATORS"]
 
@@ -69,16 +79,40 @@ class FASTCounters:
     seconds_total: float = 0.0
 
 
-class FAST:
+class _Members:
+    """FAST's global particle order (the systems' particles one after another) and the map back.
+
+    The one place that turns global indices into each system's own."""
+
+    def __init__(self, systems):
+        sizes = [len(s.masses) for s in systems]
+        starts = np.cumsum([0] + sizes[:-1])
+        self.systems = systems
+        self.slices = [slice(int(a), int(a) + n) for a, n in zip(starts, sizes, strict=True)]
+        self.n = int(sum(sizes))
+        self.gas = np.concatenate([np.full(n, isinstance(s, BlockStepHydro)) for s, n in zip(systems, sizes,
+                                                                                               strict=True)])
+
+    def split(self, idx: np.ndarray, hydro_only: bool = False):
+        """(system, its local indices, the selection of ``idx``) for each system holding some of ``idx``."""
+        for s, sl in zip(self.systems, self.slices, strict=True):
+            if hydro_only and not isinstance(s, BlockStepHydro):
+                continue
+            sel = (idx >= sl.start) & (idx < sl.stop)
+            if sel.any():
+                yield s, idx[sel] - sl.start, sel
+
+
+class FAST(System, GravityField):
     """Asynchronous split integration of gravity and hydrodynamics (Saitoh & Makino 2010)."""
 
     def __init__(self, gravity, systems, *, dt_max: float, step_factor: float = 0.1, max_ratio_level: int = 10,
                  integrator: str = "fast", max_level: int = 30):
         if integrator not in INTEGRATORS:
             raise ParameterError(f"integrator must be one of {list(INTEGRATORS)}, got {integrator!r}")
-        if not callable(getattr(gravity, "accelerations", None)):
-            raise ParameterError(f"gravity must offer accelerations(targets, positions) (e.g. TreeGravity), "
-                                 f"got {type(gravity).__name__}")
+        if not isinstance(gravity, BlockStepGravity):
+            raise ParameterError(f"gravity must be a codes.interface.BlockStepGravity (TreeGravity, DirectGravity, "
+                                 f"ReboundGravity), got {type(gravity).__name__}")
         if len(gravity.masses):
             raise ParameterError("the gravity code must start empty: FAST gives it every system's particles")
         if isinstance(dt_max, (bool, np.bool_)):
@@ -94,9 +128,13 @@ class FAST:
             raise ParameterError(f"max_ratio_level must be an integer within 0..max_level, got {max_ratio_level!r}")
         systems = list(systems)
         if not systems or not all(isinstance(s, System) for s in systems):
-            raise ParameterError("systems must be a non-empty list of codes (HydroCode or Collisionless)")
+            raise ParameterError("systems must be a non-empty list of codes (BlockStepHydro or Collisionless)")
+        for s in systems:
+            if isinstance(s, HydroCode) and not isinstance(s, BlockStepHydro):
+                raise ParameterError(f"FAST: hydro code {s.name} is not a codes.interface.BlockStepHydro (levels, "
+                                     "step ceilings, velocity prediction, adopt_timeline); FAST cannot drive it")
         for c in [gravity, *systems]:
-            if getattr(c, "_stopped", False):
+            if getattr(c, "stopped", False):
                 raise StateError(f"FAST: {c.name} is stopped; give FAST running codes")
         convs = {None if c.converter is None else (c.converter.mass_si, c.converter.length_si, c.converter.time_si)
                  for c in [gravity, *systems]}
@@ -108,70 +146,63 @@ class FAST:
             raise TimeError(f"all systems must start at one model time, got {sorted(t0)}")
         self.gravity = gravity
         self.systems = systems
+        self.converter = gravity.converter
         self.dt_max = float(dt_max)
         self.step_factor = float(step_factor)
         self.max_ratio_level = int(max_ratio_level)
         self.integrator = integrator
         self.max_level = int(max_level)
-        self.tick = self.dt_max / 2**self.max_level
         self._t = t0.pop()
-        self._T = 0  # ticks since the origin
-        self._origin = self._t
+        self._origin = self._t  # the ladder: tick T is at origin + T * tick
+        self._dt = self.dt_max  # its level-0 step: dt_max, or a last stretch's rescaled one (evolve)
+        self._T = 0
         self.counters = FASTCounters()
-        # the hydro codes run on FAST's grid: one binary hierarchy for both kinds of step
-        for s in systems:
-            if isinstance(s, HydroCode):
-                s.parameters.timestep = self.dt_max
-                s.parameters.max_level = self.max_level
-        sizes = [len(s.masses) for s in systems]
-        self._slices = [slice(a, a + n) for a, n in zip(np.cumsum([0] + sizes[:-1]), sizes, strict=True)]
-        self.n = int(sum(sizes))
-        self._gas = np.concatenate([np.full(n, isinstance(s, HydroCode)) for s, n in zip(systems, sizes, strict=True)])
-        src = Particles(self.n, converter=gravity.converter, mass=np.concatenate([s.masses for s in systems]),
-                        position=self._positions())
-        gravity.particles.add_particles(src)
+        for s in self._hydro():
+            s.adopt_timeline(self._t, self._dt, self.max_level)  # one binary hierarchy for both kinds of step
+        self._members = _Members(systems)
+        self.n = self._members.n
+        self._gas = self._members.gas
+        gravity.add_sources(np.concatenate([s.masses for s in systems]), self._positions())
         self._acc = None  # gravity accelerations at model_time (all synchronised between calls)
         self.level = np.zeros(self.n, dtype=np.int64)
         self._start_tick = np.zeros(self.n, dtype=np.int64)
 
     # ---------------------------------------------------------------- arrays
+    @property
+    def tick(self) -> float:
+        return self._dt / 2**self.max_level
+
+    def _hydro(self):
+        return [s for s in self.systems if isinstance(s, BlockStepHydro)]
+
     def _positions(self) -> np.ndarray:
         return np.concatenate([s.positions for s in self.systems])
 
     def _kick(self, idx: np.ndarray, dv: np.ndarray) -> None:
-        for s, sl in zip(self.systems, self._slices, strict=True):
-            sel = (idx >= sl.start) & (idx < sl.stop)
-            if sel.any():
-                s.kick(idx[sel] - sl.start, dv[sel])
+        for s, local, sel in self._members.split(idx):
+            s.kick(local, dv[sel])
 
     def _hydro_levels(self, idx: np.ndarray) -> np.ndarray:
         """Current hydro level of the gas particles ``idx`` (global indices)."""
         out = np.empty(len(idx), dtype=np.int64)
-        for s, sl in zip(self.systems, self._slices, strict=True):
-            if isinstance(s, HydroCode):
-                sel = (idx >= sl.start) & (idx < sl.stop)
-                out[sel] = s.levels[idx[sel] - sl.start]
+        for s, local, sel in self._members.split(idx, hydro_only=True):
+            out[sel] = s.levels[local]
         return out
 
     def _set_ceilings(self, idx: np.ndarray, level: np.ndarray) -> None:
-        for s, sl in zip(self.systems, self._slices, strict=True):
-            if isinstance(s, HydroCode):
-                sel = (idx >= sl.start) & (idx < sl.stop)
-                if sel.any():
-                    s.set_step_ceiling(idx[sel] - sl.start, self.dt_max / 2.0 ** level[sel])
+        for s, local, sel in self._members.split(idx, hydro_only=True):
+            s.set_step_ceiling(local, self._dt / 2.0 ** level[sel])
 
-    def _eps(self, idx) -> np.ndarray | float:
-        g = self.gravity
-        if "eps" in g.particles.fields:
-            return g.particles.raw("eps")[idx]
-        return float(g.parameters.epsilon)
+    def _step(self, level) -> np.ndarray:
+        """Step length of levels on the current ladder."""
+        return self._dt / 2.0 ** level
 
     def _desired(self, acc: np.ndarray, idx: np.ndarray, t: float) -> np.ndarray:
-        """Gravity level k with dt_max / 2^k <= C sqrt(eps / |a|) (ASURA's TFactorAcc criterion)."""
+        """Gravity level of dt = C sqrt(eps / |a|) (ASURA's TFactorAcc criterion), by the timeline's one rounding rule."""
         amag = np.sqrt(np.einsum("ij,ij->i", acc, acc))
         with np.errstate(divide="ignore"):
-            dt = self.step_factor * np.sqrt(self._eps(idx) / amag)
-        k = np.maximum(np.ceil(np.log2(np.maximum(self.dt_max / dt, 1.0)) - SNAP), 0).astype(np.int64)
+            dt = self.step_factor * np.sqrt(self.gravity.softening(idx) / amag)
+        k = tl.level_for(dt, self._dt)
         if k.size and k.max() > self.max_level:
             j = int(np.argmax(k))
             raise TimeError(f"FAST: gravity step underflow at t = {t}: particle {int(idx[j])} needs dt = "
@@ -192,17 +223,10 @@ class FAST:
         hydro_levels: the current hydro level of each of ``idx`` (ignored for collisionless).
         """
         want = self._desired(acc, idx, self._origin + now * self.tick)
-        if old is None:
-            new = want
-        else:
-            length = (1 << (self.max_level - old)).astype(np.int64)
-            aligned = (now % (2 * length)) == 0
-            new = np.where(want > old, want, old)
-            new = np.where((want < old) & aligned, old - 1, new)
+        new = want if old is None else tl.next_level(old, want, now, self.max_level)
         gas = self._gas[idx]
         if gas.any() and hydro_levels is not None:
-            # dt_g <= 2**max_ratio_level dt_h (ASURA's MAX_K_GRAVITY)
-            new[gas] = np.maximum(new[gas], hydro_levels[gas] - self.max_ratio_level)
+            new[gas] = np.maximum(new[gas], tl.gravity_floor_level(hydro_levels[gas], self.max_ratio_level))
         return new
 
     def _assign(self, idx: np.ndarray, acc: np.ndarray, old, now: int, stop: int) -> np.ndarray:
@@ -213,9 +237,10 @@ class FAST:
         gravity criterion's step itself and the gravity step of gas is the
         hydro step the code then takes (dt = min(dt_g, dt_h)).
         """
+        K = self.max_level
         gas = self._gas[idx]
         if self.integrator == "ind":
-            new = self._fit(self._new_levels(idx, acc, old, now, None), now, stop)
+            new = tl.fit_levels(self._new_levels(idx, acc, old, now, None), now, stop, K)
             if gas.any():
                 # Not the gravity growth rule on top of the hydro code's own: the two
                 # one-level-per-aligned-tick rules, a step apart, lock a particle at its
@@ -225,16 +250,16 @@ class FAST:
                 # there and end by `stop`.
                 g = idx[gas]
                 want = self._desired(acc[gas], g, self._origin + now * self.tick)
-                nxt = now + np.left_shift(np.int64(1), self.max_level - self._hydro_levels(g))
+                nxt = tl.step_ends(now, self._hydro_levels(g), K)
                 inside = nxt < stop
-                want[inside] = self._fit(want[inside], nxt[inside], stop)
+                want[inside] = tl.fit_levels(want[inside], nxt[inside], stop, K)
                 self._set_ceilings(g, want)
                 new[gas] = self._hydro_levels(g)
         else:
             kh = np.zeros(len(idx), dtype=np.int64)
             if gas.any():
                 kh[gas] = self._hydro_levels(idx[gas])
-            new = self._fit(self._new_levels(idx, acc, old, now, kh), now, stop)
+            new = tl.fit_levels(self._new_levels(idx, acc, old, now, kh), now, stop, K)
             if gas.any():
                 self._set_ceilings(idx[gas], new[gas])
         if gas.any():
@@ -245,35 +270,27 @@ class FAST:
         """Tell the hydro code the gravity acceleration of each gas particle's new gravity step.
 
         It evaluates its velocity-dependent terms with v + a_g (t - t_mid), t_mid
-        the midpoint of the gravity step: the unsplit velocity (design.md's
-        pitfall 3, the forgotten gravity half kick in the predictors).
+        the midpoint of the gravity step: the unsplit velocity (without it the
+        terms miss the gravity half kick still to come, a first-order error in
+        the compression work; docs/fast.md).
         """
-        t_mid = self._origin + (now + 0.5 * np.left_shift(np.int64(1), self.max_level - level)) * self.tick
-        for s, sl in zip(self.systems, self._slices, strict=True):
-            if isinstance(s, HydroCode):
-                sel = (gas_idx >= sl.start) & (gas_idx < sl.stop)
-                if sel.any():
-                    s.set_velocity_prediction(gas_idx[sel] - sl.start, acc[sel], t_mid[sel])
+        t_mid = self._origin + (now + 0.5 * tl.level_ticks(level, self.max_level)) * self.tick
+        for s, local, sel in self._members.split(gas_idx, hydro_only=True):
+            s.set_velocity_prediction(local, acc[sel], t_mid[sel])
 
     # ---------------------------------------------------------------- run
-    @property
-    def model_time(self) -> float:
-        return self._t
-
     @property
     def time(self) -> float:
         return self._t
 
-    def _fit(self, level: np.ndarray, start: int, stop: int) -> np.ndarray:
-        """Deepen levels until each step starting at tick ``start`` is aligned and ends by ``stop``."""
-        K = self.max_level
-        level = level.copy()
-        while True:
-            length = np.left_shift(np.int64(1), K - level)
-            bad = ((start % length) != 0) | (start + length > stop)
-            if not bad.any():
-                return level
-            level[bad] += 1
+    @property
+    def model_time(self):
+        """Model time as a Quantity (N-body units without a converter)."""
+        return from_code(self._t, TIME, self.converter)
+
+    def evolve_model(self, t_end) -> None:
+        """Advance to exactly ``t_end`` (Quantity, or a number in code units)."""
+        self.evolve(model_target_time("FAST", t_end, self.converter, self._t))
 
     def _begin_era(self, stop: int) -> None:
         """All particles synchronised at the current tick: levels, ceilings, opening kicks."""
@@ -282,66 +299,151 @@ class FAST:
             self._acc = self._gravity(idx)
         self.level = self._assign(idx, self._acc, None, self._T, stop)
         self._start_tick = np.full(self.n, self._T, dtype=np.int64)
-        self._kick(idx, 0.5 * (self.dt_max / 2.0 ** self.level)[:, None] * self._acc)
+        self._kick(idx, 0.5 * self._step(self.level)[:, None] * self._acc)
+
+    def _reanchor(self, dt: float) -> None:
+        """Put the ladder's origin at the current time (every particle synchronised) with level-0 step ``dt``."""
+        self._origin, self._T, self._dt = self._t, 0, float(dt)
+        self._start_tick[:] = 0
+        for s in self._hydro():
+            s.adopt_timeline(self._t, self._dt, self.max_level)
+
+    def _plan(self, t_end: float) -> tuple[int | None, int]:
+        """(tick of t_end on the current ladder or None, the tick where the last stretch to t_end starts).
+
+        Off the ladder, the last stretch starts at the last era end before
+        t_end, or one era earlier when the remainder would be under half an
+        era (so the rescaled ladder's steps stay above dt_max / 2 a level)."""
+        T_end = tl.ticks_on_grid(t_end, self._origin, self.tick)
+        if T_end is not None:
+            return T_end, T_end
+        top = 1 << self.max_level
+        T_a = int(np.floor((t_end - self._origin) / self.tick / top)) * top  # the last era end before t_end
+        if T_a <= self._T:
+            return None, self._T
+        if t_end - (self._origin + T_a * self.tick) >= 0.5 * self._dt:
+            return None, T_a
+        return None, max(self._T, T_a - top)
+
+    def next_sync_time(self, t_end: float) -> float:
+        """The first time after ``time`` where ``evolve(t_end)`` has every particle synchronised.
+
+        A driver that checkpoints or handles signals between calls steps
+        through these (each is an era end, or t_end itself) and gets exactly
+        the run a single ``evolve(t_end)`` gives."""
+        t_end = check_target_time("FAST", t_end, self._t)
+        if self._dt != self.dt_max:
+            return min(t_end, self._t + self.dt_max)  # evolve re-anchors on dt_max first
+        T_end, T_b = self._plan(t_end)
+        stop = tl.era_end(self._T, self.max_level)
+        if T_end is None and stop >= T_b:
+            return t_end
+        end = stop if T_end is None else min(stop, T_end)
+        return t_end if end == T_end else self._origin + end * self.tick
 
     def evolve(self, t_end: float) -> None:
         """Advance every system to exactly ``t_end``, where every particle is synchronised.
 
-        ``t_end`` must lie on the timeline: the start time plus a multiple of
-        dt_max / 2**max_level (choose dt_max so that output times are multiples
-        of it, or of dt_max / 2**k for a small k). Ending elsewhere would force
-        every particle through steps of a tick or less, and the hydro code's
-        one-level-at-a-time growth rule would keep its steps tiny long after.
+        Eras end on multiples of dt_max from the ladder's origin; a ``t_end``
+        off that ladder ends a last stretch run on a ladder rescaled to end
+        there (:func:`codes.timeline.final_ladder`), after which the next call
+        goes back to dt_max anchored at t_end. ``time == t_end`` to the bit.
         """
         t_end = check_target_time("FAST", t_end, self._t)
-        T_f = (t_end - self._origin) / self.tick
-        if T_f > 2**62:
-            raise TimeError(f"FAST: t_end = {t_end} is too far on this timeline (dt_max / 2**max_level ticks)")
-        T_end = int(round(T_f))
-        if abs(T_f - T_end) > 1e-6 + 1e-12 * T_f:  # the round-off of t / tick grows with T_f
-            raise TimeError(f"FAST: t_end = {t_end} is not on the timeline (the start time plus multiples of "
-                            f"dt_max / 2**max_level = {self.tick:.6e}); choose output times that are multiples "
-                            "of dt_max")
-        if T_end == self._T:
+        if t_end == self._t:
             return
         t_wall = _time.perf_counter()
-        top = 1 << self.max_level  # ticks per era
-        while self._T < T_end:
-            # an era ends on a multiple of dt_max or at t_end: every particle is synchronised there
-            stop = min((self._T // top + 1) * top, T_end)
-            self._begin_era(stop)
-            self._era(stop)
+        if self._dt != self.dt_max:
+            self._reanchor(self.dt_max)
+        T_end, T_b = self._plan(t_end)
+        if T_end is None:
+            self._run(T_b, None)
+            dt, T_end = tl.final_ladder(t_end - self._t, self.dt_max, self.max_level)
+            self._reanchor(dt)
+        self._run(T_end, t_end)
         c = self.counters
         c.seconds_total += _time.perf_counter() - t_wall
         c.seconds_other = c.seconds_total - c.seconds_gravity - c.seconds_hydro
 
-    def _era(self, stop: int) -> None:
+    def _run(self, T_end: int, t_end: float | None) -> None:
+        """Eras from the current tick to ``T_end`` (at time ``t_end`` exactly when given)."""
+        while self._T < T_end:
+            # an era ends on a multiple of the level-0 step or at T_end: every particle is synchronised there
+            stop = min(tl.era_end(self._T, self.max_level), T_end)
+            self._begin_era(stop)
+            self._era(stop, t_end if stop == T_end else None)
+
+    def _era(self, stop: int, t_stop: float | None) -> None:
         """Gravity steps from the current tick to ``stop``; no opening kicks at ``stop``."""
         K = self.max_level
         while True:
-            ends = self._start_tick + np.left_shift(np.int64(1), K - self.level)
+            ends = tl.step_ends(self._start_tick, self.level, K)
             T_next = int(ends.min())
-            t_next = self._origin + T_next * self.tick
+            t_next = t_stop if (T_next == stop and t_stop is not None) else self._origin + T_next * self.tick
             t0 = _time.perf_counter()
-            for s in self.systems:
-                if isinstance(s, HydroCode):
-                    s.evolve(t_next)
+            for s in self._hydro():
+                s.evolve(t_next)
             self.counters.seconds_hydro += _time.perf_counter() - t0
             for s in self.systems:
-                if not isinstance(s, HydroCode):
+                if not isinstance(s, BlockStepHydro):
                     s.evolve(t_next)
             self._T, self._t = T_next, t_next
             active = np.flatnonzero(ends == T_next)
             acc = self._gravity(active)
             old = self.level[active]
-            self._kick(active, 0.5 * (self.dt_max / 2.0 ** old)[:, None] * acc)  # closing half kick
+            self._kick(active, 0.5 * self._step(old)[:, None] * acc)  # closing half kick
             self._acc[active] = acc
             if T_next == stop:
                 return  # every step ended here (no step crosses an era end)
             new = self._assign(active, acc, old, T_next, stop)
             self.level[active] = new
             self._start_tick[active] = T_next
-            self._kick(active, 0.5 * (self.dt_max / 2.0 ** new)[:, None] * acc)  # opening half kick
+            self._kick(active, 0.5 * self._step(new)[:, None] * acc)  # opening half kick
+
+    # ---------------------------------------------------------------- System: a member of a Bridge
+    @property
+    def positions(self) -> np.ndarray:
+        """Every particle's position (systems in order; a copy)."""
+        return self._positions()
+
+    @property
+    def velocities(self) -> np.ndarray:
+        return np.concatenate([s.velocities for s in self.systems])
+
+    @property
+    def masses(self) -> np.ndarray:
+        return np.concatenate([s.masses for s in self.systems])
+
+    @property
+    def particles(self) -> Particles:
+        """All particles of all systems in FAST's order (a copy: change particles through the systems)."""
+        return Particles.concatenate([s.particles for s in self.systems])
+
+    def kick(self, indices, dv) -> None:
+        """Add ``dv`` to the velocities of ``indices`` (None: all; global order) between evolve calls.
+
+        Every particle is synchronised there, so an outside kick (a Bridge's)
+        is a velocity change of the member systems; FAST's own gravity
+        accelerations do not depend on velocities and stay valid."""
+        idx = (np.arange(self.n, dtype=np.int64) if indices is None
+               else checks.indices("FAST.kick", indices, self.n, unique=True))
+        dv = checks.real_array("FAST.kick", "dv", dv, (len(idx), 3))
+        self._kick(idx, dv)
+
+    def kinetic(self) -> float:
+        return sum(s.kinetic() for s in self.systems)
+
+    def thermal(self) -> float:
+        return sum(s.thermal() for s in self._hydro())
+
+    def potential(self) -> float:
+        """Self-gravity W of all particles at model_time (code units)."""
+        return self.energy()["potential"]
+
+    def field_at(self, points) -> Field:
+        """Gravity of every particle (at model_time) at ``points``: FAST as a Bridge partner."""
+        self.gravity.move_sources(self._positions())
+        return self.gravity.field_at(points)
 
     # ---------------------------------------------------------------- diagnostics
     def energy(self) -> dict:
@@ -349,14 +451,21 @@ class FAST:
 
         ``budget`` = total - injected + radiated is what the integration conserves
         (heating adds, cooling removes energy through the hydro code's ledgers)."""
-        idx = None
-        pot = self.gravity.accelerations(idx, positions=self._positions()).potential
-        m = np.concatenate([s.masses for s in self.systems])
-        kinetic = sum(s.kinetic() for s in self.systems)
-        thermal = sum(s.thermal() for s in self.systems if isinstance(s, HydroCode))
-        injected = sum(getattr(s, "injected_energy", 0.0) for s in self.systems)
-        radiated = sum(getattr(s, "radiated_energy", 0.0) for s in self.systems)
+        pot = self.gravity.accelerations(None, positions=self._positions()).potential
+        m = self.masses
+        kinetic = self.kinetic()
+        thermal = self.thermal()
+        injected = sum(s.injected_energy for s in self._hydro())
+        radiated = sum(s.radiated_energy for s in self._hydro())
         W = 0.5 * float(np.dot(m, pot))
         total = kinetic + thermal + W
         return {"kinetic": kinetic, "thermal": thermal, "potential": W, "injected": injected, "radiated": radiated,
                 "total": total, "budget": total - injected + radiated}
+
+    @property
+    def kinetic_energy(self):
+        return from_code(self.kinetic(), ENERGY, self.converter)
+
+    @property
+    def potential_energy(self):
+        return from_code(self.potential(), ENERGY, self.converter)

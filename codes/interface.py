@@ -54,6 +54,8 @@ __all__ = [
     "Code",
     "GravityCode",
     "HydroCode",
+    "BlockStepGravity",
+    "BlockStepHydro",
     "check_target_time",
     "model_target_time",
 ]
@@ -260,6 +262,11 @@ class Code(abc.ABC):
         self._stopped = False
 
     # lifecycle ------------------------------------------------------------
+    @property
+    def stopped(self) -> bool:
+        """True once :meth:`stop` was called (every later call raises StateError)."""
+        return self._stopped
+
     def _check_running(self):
         if self._stopped:
             raise StateError(f"{self.name} was stopped; make a new code to continue")
@@ -395,3 +402,89 @@ class HydroCode(Code, System):
     def thermal_energy(self):
 
         return from_code(self.thermal(), ENERGY, self.converter)
+
+
+# --------------------------------------------------------------------------- coupling protocols
+# What a code must offer to be driven by FAST (bridge/fast.py), which uses
+# nothing else of it. Both sit on the integer timeline of codes/timeline.py.
+
+
+class BlockStepGravity(GravityCode):
+    """A gravity code FAST can drive: the field of all its sources at a subset of targets.
+
+    FAST hands it every particle of every system once (:meth:`add_sources`)
+    and then asks, at each gravity step end, for the accelerations of the
+    gravity-active particles only, with all sources at the positions they
+    have at that moment (the hydro code's predicted, mid-step ones included).
+    Work counters: ``counters.evaluations``, ``counters.interactions``,
+    ``counters.seconds_force`` (cumulative).
+    """
+
+    @abc.abstractmethod
+    def accelerations(self, targets: np.ndarray | None = None, positions: np.ndarray | None = None) -> Field:
+        """Field of all sources at sources ``targets`` (None: all), self term excluded.
+
+        ``positions`` (N, 3): where every source is for this evaluation (the
+        stored particles are not moved); None: the stored positions."""
+
+    @abc.abstractmethod
+    def softening(self, targets: np.ndarray) -> np.ndarray | float:
+        """Softening length of each of ``targets`` (or one number for all): the step criterion's eps."""
+
+    def add_sources(self, mass: np.ndarray, position: np.ndarray) -> None:
+        """Add point sources (code units); FAST calls it once, on an empty code."""
+        from .particles import Particles
+
+        self.particles.add_particles(Particles(len(mass), converter=self.converter, mass=mass, position=position))
+
+    def move_sources(self, position: np.ndarray) -> None:
+        """Put every source at ``position`` (N, 3) (code units), e.g. before :meth:`field_at` at a sync time."""
+        self.particles.raw("position")[...] = position
+        self._particles_modified("position")
+
+
+class BlockStepHydro(HydroCode):
+    """A hydro code FAST can drive as its inner integrator: individual block steps on FAST's timeline.
+
+    The hydro code owns its hydro steps (levels, the CFL and limiter rules)
+    and sub-cycles inside ``evolve(t)`` with no gravity term (the drift and
+    hydro-kick phases); FAST owns the gravity kicks, which ``kick`` applies
+    only to particles whose step starts at ``time`` (else StateError).
+    Ledgers ``injected_energy`` and ``radiated_energy`` (code units) book the
+    energy sources add and cooling removes.
+    """
+
+    injected_energy: float = 0.0
+    radiated_energy: float = 0.0
+
+    @abc.abstractmethod
+    def adopt_timeline(self, origin: float, dt_max: float, max_level: int) -> None:
+        """From ``time`` on, step boundaries are ``origin + k dt_max / 2**max_level`` (the coupler's ladder).
+
+        Allowed before the start, or when every particle is synchronised at
+        ``time == origin``; each particle keeps its level."""
+
+    @property
+    @abc.abstractmethod
+    def levels(self) -> np.ndarray:
+        """Hydro level of each particle (step dt_max / 2**level); a copy."""
+
+    @property
+    @abc.abstractmethod
+    def synchronised(self) -> np.ndarray:
+        """True where a particle's step starts at ``time`` (it may be kicked)."""
+
+    @abc.abstractmethod
+    def set_step_ceiling(self, indices: np.ndarray, dt: np.ndarray) -> None:
+        """Longest hydro step allowed for ``indices`` from now on (code units; np.inf: none).
+
+        A synchronised particle takes it at once, one mid-step is woken at
+        the next tick the ceiling allows (codes.timeline.wake_tick)."""
+
+    @abc.abstractmethod
+    def set_velocity_prediction(self, indices: np.ndarray, acc: np.ndarray, t_ref: np.ndarray) -> None:
+        """An outside acceleration used only to predict velocities: terms see v + acc (t - t_ref)."""
+
+    @abc.abstractmethod
+    def predicted_positions(self) -> np.ndarray:
+        """A copy of every particle's position at ``time`` (mid-step ones predicted)."""

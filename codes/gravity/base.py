@@ -13,7 +13,7 @@ import numpy as np
 
 from .. import checks
 from ..errors import ParticleError
-from ..interface import Code, GravityCode, System
+from ..interface import BlockStepGravity, Code, System
 from ..particles import Particles, check_finite
 
 __all__ = ["ParticleGravityCode", "ParticleSystem", "check_gravity_particles"]
@@ -92,6 +92,10 @@ class ParticleSystem(Code, System):
         return 0.5 * float(np.dot(self.masses, np.einsum("ij,ij->i", v, v)))
 
 
-class ParticleGravityCode(ParticleSystem, GravityCode):
-    """A gravity code that owns a :class:`Particles` set in its code units."""
+class ParticleGravityCode(ParticleSystem, BlockStepGravity):
+    """A gravity code that owns a :class:`Particles` set in its code units (FAST can drive it)."""
+
+    def softening(self, targets) -> float:
+        """One softening length for all particles (``parameters.epsilon``)."""
+        return float(self.parameters.epsilon)
 

@@ -119,15 +119,17 @@ class ReboundGravity(ParticleGravityCode):
             self.sim.dt = p.timestep
 
     # field ----------------------------------------------------------------------
-    def _probe_accelerations(self, points: np.ndarray | None) -> np.ndarray:
-        """Accelerations from rebound's `basic` gravity at points (test particles) or at its own particles."""
+    def _probe_accelerations(self, points: np.ndarray | None, sources: np.ndarray | None = None) -> np.ndarray:
+        """Accelerations from rebound's `basic` gravity at points (test particles) or at its own particles.
+
+        ``sources``: positions of the code's particles for this evaluation (default: where they are)."""
         n = self.sim.N
         m = 0 if points is None else len(points)
         probe = self._probe
         _resize_exact(probe, n + m)
         probe.softening = self.parameters.epsilon
         pv = particle_views(probe)
-        pv["position"][:n] = self._views["position"]
+        pv["position"][:n] = self._views["position"] if sources is None else sources
         pv["mass"][:n] = self._views["mass"]
         if m:
             pv["position"][n:] = points
@@ -137,9 +139,10 @@ class ReboundGravity(ParticleGravityCode):
         rebound.clibrebound.reb_simulation_update_acceleration(ctypes.byref(probe))
         return np.array(pv["acceleration"][n:] if m else pv["acceleration"][:n])
 
-    def _potentials(self, points, self_index) -> np.ndarray:
-        return direct_field(points, self._views["position"], self._views["mass"], self.parameters.epsilon,
-                            "plummer", self_index=self_index).potential
+    def _potentials(self, points, self_index, sources=None) -> np.ndarray:
+        src = self._views["position"] if sources is None else sources
+        return direct_field(points, src, self._views["mass"], self.parameters.epsilon, "plummer",
+                            self_index=self_index).potential
 
     def field_at(self, points) -> Field:
         self._check_running()
@@ -158,6 +161,30 @@ class ReboundGravity(ParticleGravityCode):
         t0 = _time.perf_counter()
         acc = self._probe_accelerations(None)[idx]
         f = Field(acc, self._potentials(np.ascontiguousarray(self._views["position"][idx]), idx))
+        self._count(len(idx), t0)
+        return f
+
+    def accelerations(self, targets=None, positions=None) -> Field:
+        """Field of all particles at particles ``targets`` (None: all), self term excluded.
+
+        ``positions`` (N, 3), when given, are where every particle is for this
+        evaluation (a coupler's predicted positions); rebound's particles are
+        not moved. rebound sums over all pairs, so every call costs O(N^2)
+        whatever the targets: this is the cross-check, not the fast path.
+        """
+        if positions is None:
+            return self.self_field(targets)
+        self._check_running()
+        n = self.sim.N
+        src = _as_points(positions, f"{self.name}.accelerations(positions)")
+        if src.shape != (n, 3):
+            raise ParticleError(f"{self.name}.accelerations: positions must have shape ({n}, 3), got {src.shape}")
+        idx = np.arange(n, dtype=np.int64) if targets is None else np.asarray(targets, dtype=np.int64)
+        if idx.size and (idx.min() < 0 or idx.max() >= n):
+            raise ParticleError(f"{self.name}.accelerations: target index out of range 0..{n - 1}")
+        t0 = _time.perf_counter()
+        f = Field(self._probe_accelerations(None, sources=src)[idx],
+                  self._potentials(np.ascontiguousarray(src[idx]), idx, sources=src))
         self._count(len(idx), t0)
         return f
 

@@ -12,7 +12,7 @@ own particles with the standard individual-time-step kick-drift-kick
   ASURA's eras): every boundary is an integer tick, the era's end is exact,
   and all particles are synchronised there;
 * a step may shrink at any of its boundaries, and grow by one level only
-  where the current tick is a multiple of the doubled step (fast-notes 3.3);
+  where the current tick is a multiple of the doubled step (codes/timeline.py);
 * each sub-step drifts every particle (x += v dt, with v the half-kicked
   velocity, so inactive particles are exactly at their predicted positions),
   refreshes the tree (no rebuild unless its quality measure says so) and
@@ -31,7 +31,7 @@ import numpy as np
 from ..errors import ParameterError, ParticleError, TimeError
 from ..interface import Field, Parameter, check_target_time, non_negative, non_negative_int, positive
 from ..registry import register
-from ..timeline import SNAP, Timeline
+from .. import timeline as tl
 from ..units import LENGTH, TIME
 from .base import ParticleGravityCode
 from .octree import KERNELS, SOFTENINGS, TreeCounters, TreeField
@@ -105,6 +105,11 @@ class TreeGravity(ParticleGravityCode):
         if "eps" in self.particles.fields:
             return self.particles.raw("eps")
         return float(self.parameters.epsilon)
+
+    def softening(self, targets) -> np.ndarray | float:
+        """Each target's softening (the particles' ``eps`` field where there is one, else ``epsilon``)."""
+        eps = self._eps()
+        return eps if np.isscalar(eps) else eps[targets]
 
     def _settings(self):
         p = self.parameters
@@ -184,8 +189,7 @@ class TreeGravity(ParticleGravityCode):
         e = eps if np.isscalar(eps) else eps[idx]
         with np.errstate(divide="ignore"):
             dt = p.step_factor * np.sqrt(e / amag)
-        k = np.ceil(np.log2(np.maximum(era / dt, 1.0)) - SNAP).astype(np.int64)
-        k = np.maximum(k, 0)
+        k = tl.level_for(dt, era)
         if k.size and k.max() > p.max_level:
             j = int(np.argmax(k))
             i = j if idx is None else int(np.asarray(idx)[j])
@@ -213,7 +217,7 @@ class TreeGravity(ParticleGravityCode):
         # atomic: an error in any era puts back the state of the call's start.
         saved = (self.positions.copy(), self.velocities.copy(), self._acc, self._acc_key, self.levels, self._t)
         try:
-            for t1 in Timeline(0.0, p.dt_max).boundaries(self._t, t_end):
+            for t1 in tl.Timeline(0.0, p.dt_max).boundaries(self._t, t_end):
                 self._era(t1, eps)
         except Exception:
             x, v, self._acc, self._acc_key, self.levels, self._t = saved
@@ -239,7 +243,7 @@ class TreeGravity(ParticleGravityCode):
         acc = self._acc.copy()
         level = self._desired_levels(acc, eps, era, None, self._t)
         start = np.zeros(n, dtype=np.int64)
-        length = top >> level
+        length = tl.level_ticks(level, K)
         v += 0.5 * (length * tick)[:, None] * acc
         now = 0
         steps = particle_steps = 0
@@ -257,13 +261,9 @@ class TreeGravity(ParticleGravityCode):
             if now == top:
                 break
             want = self._desired_levels(f, eps, era, active, self._t + now * tick)
-            old = level[active]
-            # shrink freely; grow one level where the tick is aligned to the doubled step
-            aligned = (now % (2 * length[active])) == 0
-            new = np.where(want > old, want, old)
-            new = np.where((want < old) & aligned, old - 1, new)
+            new = tl.next_level(level[active], want, now, K)
             level[active] = new
-            length[active] = top >> new
+            length[active] = tl.level_ticks(new, K)
             start[active] = now
             v[active] += 0.5 * (length[active] * tick)[:, None] * f
         if not (np.isfinite(x).all() and np.isfinite(v).all()):

@@ -36,11 +36,11 @@ import numpy as np
 from .. import checks
 from .._native import _core
 from ..errors import ParameterError, ParticleError, StateError, TimeError
-from ..interface import HydroCode, Parameter, check_target_time, non_negative, non_negative_int, positive
+from ..interface import BlockStepHydro, Parameter, check_target_time, non_negative, non_negative_int, positive
 from ..particles import Particles, check_finite
 from ..registry import register
 from ..units import SPEED, TIME
-from . import timestep as ts
+from .. import timeline as ts
 from .cooling import Cooling
 from .eos import EOS_NAMES, IdealGas, Isothermal
 from .feedback import SupernovaFeedback
@@ -110,7 +110,7 @@ def _int_range(lo, hi):
 
 
 @register
-class SPH(HydroCode):
+class SPH(BlockStepHydro):
     """Smoothed particle hydrodynamics with individual block time steps (see module doc)."""
 
     name = "sph"
@@ -350,6 +350,37 @@ class SPH(HydroCode):
             self._a_ext, self._t_ext = np.zeros((n, 3)), np.zeros(n)
         self._a_ext[idx] = acc
         self._t_ext[idx] = t_ref
+
+    def adopt_timeline(self, origin: float, dt_max: float, max_level: int) -> None:
+        """From model_time on, step boundaries are origin + k dt_max / 2**max_level (a coupler's ladder).
+
+        Before the start it sets ``parameters.timestep`` and ``max_level``
+        (the start anchors at model_time). Once running, every particle must
+        be synchronised at model_time == origin: the grid is re-anchored there
+        and each particle keeps its level (its step becomes dt_max / 2**level
+        of the new ladder). Adopting the ladder the code already has changes
+        nothing, bit for bit.
+        """
+        self._check_running()
+        origin = float(origin)
+        if origin != self._t:
+            raise StateError(f"{self.name}.adopt_timeline: origin {origin} must be model_time {self._t} (a ladder "
+                             "is adopted where the code is)")
+        p = self.parameters
+        if self._dirty:
+            p.timestep, p.max_level = dt_max, max_level
+            return
+        if not self.synchronised.all():
+            raise StateError(f"{self.name}.adopt_timeline: {int((~self.synchronised).sum())} particles are mid-step "
+                             f"at t = {self._t}; adopt a new ladder only where every particle is synchronised")
+        if dt_max == p.timestep and max_level == p.max_level and self._origin + self._T * self._tick == origin:
+            return
+        p.timestep, p.max_level = dt_max, max_level
+        self._tick = p.timestep / 2.0**p.max_level
+        self._origin, self._T = origin, 0
+        self._t0[:] = 0
+        self._t0f[:] = origin
+        self._t1 = ts.level_ticks(self._level, p.max_level).astype(np.int64)
 
     def inject_energy(self, indices, du) -> None:
         """Add specific energy ``du`` to ``indices`` at model_time, with the prompt response.

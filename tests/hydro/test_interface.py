@@ -8,7 +8,7 @@ import codes
 from codes import HydroCode
 from codes.errors import ParameterError, StateError
 from codes.hydro import SPH
-from codes.hydro import timestep as ts
+from codes import timeline as ts
 from codes.ic import lattice
 
 
