@@ -303,43 +303,55 @@ class FAST(System, GravityField):
 
     def _reanchor(self, dt: float) -> None:
         """Put the ladder's origin at the current time (every particle synchronised) with level-0 step ``dt``."""
+        if not tl.resolves_ticks(self._t + 2 * dt, dt / 2**self.max_level):
+            raise TimeError(f"FAST: at t = {self._t} float64 times no longer resolve the deepest step dt_max / "
+                            f"2**max_level = {dt / 2**self.max_level:.3e} of a ladder anchored there; lower "
+                            "max_level (or end on multiples of dt_max, which need no re-anchoring)")
         self._origin, self._T, self._dt = self._t, 0, float(dt)
         self._start_tick[:] = 0
         for s in self._hydro():
             s.adopt_timeline(self._t, self._dt, self.max_level)
 
+    def _ladder(self) -> tuple[float, int, float]:
+        """(origin, current tick, tick) of the ladder the next evolve runs on: dt_max's, anchored now
+        after a cut last stretch."""
+        if self._dt != self.dt_max:
+            return self._t, 0, self.dt_max / 2**self.max_level
+        return self._origin, self._T, self.tick
+
     def _plan(self, t_end: float) -> tuple[int | None, int]:
-        """(tick of t_end on the current ladder or None, the tick where the last stretch to t_end starts).
+        """(tick of t_end on the next evolve's ladder or None, the tick where the last stretch to t_end starts).
 
         Off the ladder, the last stretch starts at the last era end before
         t_end, or one era earlier when the remainder would be under half an
-        era (so the rescaled ladder's steps stay above dt_max / 2 a level)."""
-        T_end = tl.ticks_on_grid(t_end, self._origin, self.tick)
+        era (so the rescaled ladder's steps stay above half their size)."""
+        origin, T, tick = self._ladder()
+        T_end = tl.ticks_on_grid(t_end, origin, tick)
         if T_end is not None:
             return T_end, T_end
         top = 1 << self.max_level
-        T_a = int(np.floor((t_end - self._origin) / self.tick / top)) * top  # the last era end before t_end
-        if T_a <= self._T:
-            return None, self._T
-        if t_end - (self._origin + T_a * self.tick) >= 0.5 * self._dt:
+        T_a = int(np.floor((t_end - origin) / tick / top)) * top  # the last era end before t_end
+        if T_a <= T:
+            return None, T
+        if t_end - (origin + T_a * tick) >= 0.5 * self.dt_max:
             return None, T_a
-        return None, max(self._T, T_a - top)
+        return None, max(T, T_a - top)
 
     def next_sync_time(self, t_end: float) -> float:
         """The first time after ``time`` where ``evolve(t_end)`` has every particle synchronised.
 
         A driver that checkpoints or handles signals between calls steps
-        through these (each is an era end, or t_end itself) and gets exactly
-        the run a single ``evolve(t_end)`` gives."""
+        through these (each is an era end, or t_end itself) and gets the very
+        run, bit for bit, that one ``evolve(t_end)`` gives."""
         t_end = check_target_time("FAST", t_end, self._t)
-        if self._dt != self.dt_max:
-            return min(t_end, self._t + self.dt_max)  # evolve re-anchors on dt_max first
+        origin, T, tick = self._ladder()
         T_end, T_b = self._plan(t_end)
-        stop = tl.era_end(self._T, self.max_level)
-        if T_end is None and stop >= T_b:
+        stop = tl.era_end(T, self.max_level)
+        if T_end is None and stop > T_b:
             return t_end
-        end = stop if T_end is None else min(stop, T_end)
-        return t_end if end == T_end else self._origin + end * self.tick
+        if T_end is not None and stop >= T_end:
+            return t_end
+        return origin + stop * tick
 
     def evolve(self, t_end: float) -> None:
         """Advance every system to exactly ``t_end``, where every particle is synchronised.
@@ -353,13 +365,23 @@ class FAST(System, GravityField):
         if t_end == self._t:
             return
         t_wall = _time.perf_counter()
+        T_end, T_b = self._plan(t_end)
+        origin, T, tick = self._ladder()
+        if T_end == T:
+            raise TimeError(f"FAST: t_end = {t_end!r} is within 1e-6 of the deepest step dt_max / 2**max_level "
+                            f"after model_time {self._t!r}: closer than the timeline resolves; ask for a later time")
+        final = None
+        if T_end is None:  # checked before anything moves
+            try:
+                final = tl.final_ladder(t_end - (origin + T_b * tick), self.dt_max, self.max_level)
+            except TimeError as exc:
+                raise TimeError(f"FAST: t_end = {t_end!r} cannot be reached: {exc}") from None
         if self._dt != self.dt_max:
             self._reanchor(self.dt_max)
-        T_end, T_b = self._plan(t_end)
-        if T_end is None:
+        if final is not None:
             self._run(T_b, None)
-            dt, T_end = tl.final_ladder(t_end - self._t, self.dt_max, self.max_level)
-            self._reanchor(dt)
+            self._reanchor(final[0])
+            T_end = final[1]
         self._run(T_end, t_end)
         c = self.counters
         c.seconds_total += _time.perf_counter() - t_wall

@@ -204,8 +204,8 @@ def drive(system, scene: str, times, *, args: dict, progress=lambda *a: None,
         try:
             for t_out in (float(t) for t in times if t > system.time):
                 while system.time < t_out:
-                    # the next era end (a multiple of dt_max): every particle is synchronised there
-                    t_next = min(t_out, (math.floor(system.time / step + 1e-9) + 1) * step)
+                    # the next time every particle is synchronised on the way to t_out (an era end)
+                    t_next = system.next_sync_time(t_out)
                     t_was = system.time
                     try:
                         system.evolve(t_next)

@@ -41,7 +41,7 @@ import numpy as np
 from .errors import TimeError
 
 __all__ = ["Timeline", "SNAP", "UNREACHABLE", "level_ticks", "level_for", "step_ends", "active", "next_level",
-           "aligned_level", "fit_levels", "gravity_floor_level", "wake_tick", "era_end", "ticks_on_grid",
+           "aligned_level", "fit_levels", "gravity_floor_level", "wake_tick", "era_end", "ticks_on_grid", "resolves_ticks",
            "final_ladder"]
 
 # A requested end closer than this fraction of a step to a grid point is taken
@@ -132,16 +132,26 @@ def era_end(tick: int, max_level: int) -> int:
 
 
 def ticks_on_grid(t: float, origin: float, tick: float) -> int | None:
-    """The integer tick of time ``t`` if it lies on the grid (within round-off), else None.
+    """The integer tick of time ``t`` if it lies on the grid, else None.
 
-    The round-off of ``(t - origin) / tick`` grows with the tick count; a time
-    within 1e-6 tick (plus that round-off) of a grid point is that point.
+    A time the grid itself produced (``origin + T * tick``, as a coupler passes
+    its step ends) round-trips exactly, however large ``origin`` is; any other
+    time within 1e-6 tick plus 1e-14 of the count of a grid point (the
+    round-off of a user's arithmetic) is that point. (A tolerance of 1e-12 of
+    the count, as once here, is more than a whole tick at max_level 40.)
     """
     T_f = (t - origin) / tick
-    if not np.isfinite(T_f) or T_f > 2**62:
+    if not np.isfinite(T_f) or abs(T_f) > 2**62:
         raise TimeError(f"t = {t} is too far on this timeline ({tick:.3e} per tick from {origin})")
     T = int(round(T_f))
-    return T if abs(T_f - T) <= 1e-6 + 1e-12 * abs(T_f) else None
+    if origin + T * tick == t:
+        return T
+    return T if abs(T_f - T) <= 1e-6 + 1e-14 * abs(T_f) else None
+
+
+def resolves_ticks(t: float, tick: float) -> bool:
+    """Whether float64 times near ``t`` tell neighbouring ticks apart (an ulp under a quarter tick)."""
+    return math.ulp(abs(t)) < 0.25 * tick
 
 
 def final_ladder(span: float, dt_max: float, max_level: int) -> tuple[float, int]:

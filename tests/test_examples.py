@@ -35,9 +35,20 @@ def test_plummer_tree_example_conserves_energy():
     assert _example("plummer_tree")["main"](n=1000, crossing_times=1.0) < 1e-3
 
 
+def test_galaxy_under_fast_in_a_bridge_exchanges_momentum_with_the_satellite():
+    out = _example("galaxy_flyby")["main"](n=400, t_end=5 * u.Myr)
+    from bridge.scenes.galaxy import UNITS
+
+    assert out["time"] == (5 * u.Myr).to_value(u.s) / UNITS.time_si  # FAST ends at the Bridge's end exactly
+    dp = np.linalg.norm(out["dp_galaxy"].value)
+    assert dp > 0  # the satellite pulls the galaxy
+    # two-way coupling: what the galaxy gains the satellite loses, up to the tree's force error
+    assert np.linalg.norm(out["dp_total"].value) < 0.2 * dp
+
+
 def test_every_example_is_tested():
     scripts = {p.stem for p in (ROOT / "examples").glob("*.py")}
-    assert scripts == {"kepler_bridge", "cluster_in_galaxy", "plummer_tree"}
+    assert scripts == {"kepler_bridge", "cluster_in_galaxy", "plummer_tree", "galaxy_flyby"}
 
 
 def test_cluster_scene_prints_the_summary_table(capsys):

@@ -485,7 +485,7 @@ def _fast_stopped(tmp):
 
 
 case("fast-system-stopped", _fast_stopped, lambda a: fast(a), "stopped")
-for label, t in [("nan", np.nan), ("negative", -1.0), ("off-grid", 1e-9 * np.pi), ("string", "x"),
+for label, t in [("nan", np.nan), ("negative", -1.0), ("below-the-deepest-step", 1e-25), ("string", "x"),
                  ("quantity", 1 * u.s)]:
     def make(tmp):
         return fast(fast_inputs(tmp))

@@ -463,12 +463,9 @@ class SPH(BlockStepHydro):
         self._ensure_state()
         if t_end == self._t:
             return
-        T_f = (t_end - self._origin) / self._tick
-        T_round = round(T_f)
-        on_grid = abs(T_f - T_round) <= 1e-3
-        if not np.isfinite(T_f) or T_f > 2**62:
-            raise TimeError(f"{self.name}: t_end = {t_end} is too far on this timeline (timestep / 2**max_level ticks)")
-        T_stop = int(T_round) if on_grid else int(np.floor(T_f))
+        T_grid = ts.ticks_on_grid(t_end, self._origin, self._tick)
+        on_grid = T_grid is not None
+        T_stop = T_grid if on_grid else int(np.floor((t_end - self._origin) / self._tick))
         self._apply_feedback()  # events overdue at the start (a process that began before model_time)
         while True:
             # the next step end; feedback events due by then are applied after it. Not at the
