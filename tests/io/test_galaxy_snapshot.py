@@ -34,7 +34,7 @@ def test_galaxy_snapshot_reads_back_with_units(run):
 
 
 def test_galaxy_snapshot_loads_in_pynbody_with_counts_kpc_and_time(run):
-    pynbody = pytest.importorskip("pynbody", reason="pynbody is an optional reader (pip install '.[readers]')")
+    import pynbody
     r, path = run
     ours = read_snapshot(path)
     with np.errstate(all="ignore"), warnings.catch_warnings():
@@ -52,7 +52,7 @@ def test_galaxy_snapshot_loads_in_pynbody_with_counts_kpc_and_time(run):
 
 
 def test_galaxy_snapshot_loads_in_yt_with_counts_kpc_and_time(run):
-    yt = pytest.importorskip("yt", reason="yt is an optional reader (pip install '.[readers]')")
+    import yt
     r, path = run
     ours = read_snapshot(path)
     with np.errstate(all="ignore"):

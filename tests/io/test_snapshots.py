@@ -279,7 +279,7 @@ def _expected(sets):
 
 
 def test_pynbody_reads_counts_kpc_masses_and_time(tmp_path, sets):
-    pynbody = pytest.importorskip("pynbody", reason="pynbody is an optional reader (pip install '.[readers]')")
+    import pynbody
     path = write(tmp_path / "s.hdf5", sets)
     with np.errstate(all="ignore"), warnings.catch_warnings():
         warnings.filterwarnings("ignore", "Unable to infer units from HDF attributes")  # no EAGLE VarDescription
@@ -300,7 +300,7 @@ def test_pynbody_reads_counts_kpc_masses_and_time(tmp_path, sets):
 
 
 def test_yt_reads_counts_kpc_masses_and_time(tmp_path, sets):
-    yt = pytest.importorskip("yt", reason="yt is an optional reader (pip install '.[readers]')")
+    import yt
     rel = tol("io.reader_rel")
     for units in ("gadget", "code"):
         path = write(tmp_path / f"{units}.hdf5", sets, units=units)

@@ -103,7 +103,7 @@ def test_swift_layout_groups_header_units_and_datasets(snap):
 
 
 def test_swift_snapshot_loads_in_swiftsimio_with_units(snap):
-    swiftsimio = pytest.importorskip("swiftsimio", reason="swiftsimio is an optional reader (pip install '.[readers]')")
+    import swiftsimio
     g, path = snap
     rel = tol("swift_io.value_rel")
     with warnings.catch_warnings():
