@@ -14,8 +14,8 @@ xi = 1 with classical RK4 on a grid in ln xi. The energy integral
 
     E = (16 pi / 25) xi0^5 E  int_0^1 (g f^2 / 2 + k / (gamma - 1)) xi^2 dxi
 
-then fixes xi0 (1.15167 for gamma = 5/3 and 1.0328 for gamma = 1.4, the classical values;
-tests/hydro/test_analytic.py checks them).
+then fixes xi0 (1.15166 for gamma = 5/3; 1.0328 for gamma = 1.4, Taylor's 1.033;
+tests/hydro/test_analytic.py checks them and the energy integral of ``profile``).
 """
 
 from __future__ import annotations
