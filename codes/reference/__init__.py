@@ -7,5 +7,6 @@ gravity-only scenes). docs/validation.md lists what each one checks.
 """
 
 from .lagrangian1d import Lagrangian1D, evrard_shells
+from .nbody import plummer_energy, rebound_run
 
-__all__ = ["Lagrangian1D", "evrard_shells"]
+__all__ = ["Lagrangian1D", "evrard_shells", "plummer_energy", "rebound_run"]
