@@ -5,6 +5,7 @@ from .galaxy import Galaxy, GalaxyModel, galaxy
 from .glass import glass
 from .lattice import lattice, shock_tube, smoothing_guess
 from .plummer import plummer, plummer_potential
+from .polytrope import lane_emden, polytrope
 
 __all__ = [
     "Galaxy",
@@ -12,9 +13,11 @@ __all__ = [
     "evrard",
     "galaxy",
     "glass",
+    "lane_emden",
     "lattice",
     "plummer",
     "plummer_potential",
+    "polytrope",
     "shock_tube",
     "smoothing_guess",
 ]
