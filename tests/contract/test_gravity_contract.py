@@ -17,6 +17,7 @@ GRAVITY = sorted(codes.available(GravityCode))
 
 
 def make(name, n=64, seed=5, **params):
+    """A code of the registry with a Plummer sphere of n particles (eps = 0.05 unless given)."""
     from codes.ic import plummer
 
     cls = codes.get(name)
@@ -42,19 +43,53 @@ def test_registry_lists_the_gravity_codes():
     assert {"direct", "rebound", "tree"} <= set(GRAVITY)
 
 
+# Codes that approximate the field, with the N and parameters where the approximation is at work
+# and the documented error it must meet there: the tree at N = 2000 (over its group size 128, so
+# targets meet nodes, not only particles) and theta = 0.5, against its RMS bound of [tree]
+# rms_theta05_small (docs/tree.md). Every other code sums pairs and must match to round-off.
+APPROXIMATE = {"tree": {"n": 2000, "theta": 0.5}}
+
+
+def _rms_rel(a, b):
+    a, b = np.asarray(a).reshape(len(a), -1), np.asarray(b).reshape(len(b), -1)
+    return float(np.sqrt(np.mean(np.sum((a - b) ** 2, axis=1) / np.sum(b * b, axis=1))))
+
+
 @pytest.mark.parametrize("name", GRAVITY)
 def test_self_field_matches_direct_oracle_and_conserves_momentum(name):
-    code = make(name)
+    params = dict(APPROXIMATE.get(name, {"n": 64}))
+    code = make(name, **params)
     x, m = code.positions, code.masses
     f = code.self_field()
     oracle = direct_field_numpy(x, x, m, code.parameters.epsilon, code.parameters.softening, self_index=np.arange(len(m)))
     assert f.acceleration.shape == (len(m), 3) and f.potential.shape == (len(m),)
+    net = np.abs((m[:, None] * f.acceleration).sum(axis=0)).max() / np.sum(m * np.linalg.norm(f.acceleration, axis=1))
+    sub = code.self_field([3, 0, 7])
+    if name in APPROXIMATE:
+        assert code.tree_counters.pn > 0  # particle-node interactions: the tree is not direct summation here
+        bound = tol("tree.rms_theta05_small")
+        assert _rms_rel(f.acceleration, oracle.acceleration) < bound
+        assert _rms_rel(f.potential, oracle.potential) < bound
+        # a tree's node forces are not pairwise antisymmetric: the net force is bounded by its force error
+        assert net < bound
+        assert _rms_rel(sub.acceleration, oracle.acceleration[[3, 0, 7]]) < bound
+        return
     assert rel_err(f.acceleration, oracle.acceleration) < tol("contract.oracle_rel")
     assert rel_err(f.potential, oracle.potential) < tol("contract.oracle_rel")
-    net = np.abs((m[:, None] * f.acceleration).sum(axis=0)).max()
-    assert net < tol("contract.momentum_rel") * np.sum(m * np.linalg.norm(f.acceleration, axis=1))
-    sub = code.self_field([3, 0, 7])
+    assert net < tol("contract.momentum_rel")
     assert rel_err(sub.acceleration, oracle.acceleration[[3, 0, 7]]) < tol("contract.oracle_rel")
+
+
+def test_the_tree_is_at_its_documented_error_not_at_round_off():
+    # the bound above must be one the tree needs: at theta = 0.5 its error is far above round-off
+    # (measured RMS 3.2e-4 at N = 2000), while at N = 64 it degenerates to direct summation
+    code = make("tree", **APPROXIMATE["tree"])
+    x, m = code.positions, code.masses
+    oracle = direct_field_numpy(x, x, m, code.parameters.epsilon, code.parameters.softening, self_index=np.arange(len(m)))
+    assert _rms_rel(code.self_field().acceleration, oracle.acceleration) > 1e3 * tol("contract.oracle_rel")
+    small = make("tree", n=64)
+    small.self_field()
+    assert small.tree_counters.pn == 0
 
 
 @pytest.mark.parametrize("name", GRAVITY)
@@ -103,7 +138,7 @@ def test_energy_is_conserved_over_a_short_run(name):
     code = make(name, n=32)
     e0 = code.kinetic() + code.potential()
     code.evolve_model(0.1)
-    assert abs((code.kinetic() + code.potential()) / e0 - 1) < 1e-5
+    assert abs((code.kinetic() + code.potential()) / e0 - 1) < tol("contract.short_run_energy")
 
 
 @pytest.mark.parametrize("name", GRAVITY)
