@@ -116,13 +116,18 @@ def test_step_rules_align_and_grow_one_level_at_a_time(monkeypatch):
 
 
 def test_cfl_criterion_sets_the_steps():
-    code = hot_spot_box()
+    # the CFL criterion alone (limiter off, the energy criterion out of reach): each step is the
+    # longest ladder step not above C_CFL 2h / v_sig, so in (want / 2, want], or dt_max where want is longer
+    code = hot_spot_box(limiter=False, energy_factor=1e12)
     code.evolve_model(0.0)
     p = code.parameters
     dt = code.steps
     want = p.cfl * code._H0 / code._vsig  # C_CFL 2h / v_sig
     assert np.all(dt <= want * (1 + 1e-12))
-    assert np.all((dt > want / 2) | (dt == p.timestep / 2 ** np.maximum(code._cap, 0)) | (code._level > 0))
+    top = want >= p.timestep
+    assert np.all(dt[top] == p.timestep)
+    assert np.all(dt[~top] > want[~top] / 2)
+    assert (~top).sum() >= 100 and len(np.unique(code._level)) >= 3  # the hot spot's levels are tested too
 
 
 def test_step_ceiling_from_outside():
