@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from helpers import tol
 
-from bridge.bench_sph import _best, _setup
+from bridge.bench.sph import _best, _setup
 
 
 def cost_ratio(side, repeats=3):

@@ -275,7 +275,7 @@ def isolated(name: str, *arrays, **kwargs) -> tuple:
     with tempfile.TemporaryDirectory() as d:
         inp, out = Path(d) / "in.npz", Path(d) / "out.npz"
         np.savez(inp, *[np.asarray(a) for a in arrays])
-        subprocess.run([sys.executable, "-m", "bridge.peers", name, str(inp), str(out), json.dumps(kwargs)],
+        subprocess.run([sys.executable, "-m", "bridge.bench.peers", name, str(inp), str(out), json.dumps(kwargs)],
                        check=True)
         with np.load(out) as r:
             n = int(r["n"])

@@ -9,7 +9,7 @@ fixed seed, periodic unit box, u = 1, cubic spline, 58 neighbours) it times:
 * steps with 1% and 0.1% of N active (random, fixed seed), and their cost
   relative to the full step, with the O(N) part (predictor + node boxes +
   h_max + the NumPy bookkeeping) measured separately;
-* PySPH's equivalent scheme in the same run where ``bridge.peers`` offers it.
+* PySPH's equivalent scheme in the same run where ``bridge.bench.peers`` offers it.
 """
 
 from __future__ import annotations
@@ -21,6 +21,8 @@ import numpy as np
 
 from codes.hydro import SPH
 from codes.ic import lattice
+
+from .machine import cpu_name
 
 __all__ = ["bench_sph"]
 
@@ -54,7 +56,7 @@ def _best(code, act, repeats):
 
 def _pysph_line(n_side: int, seed: int, ours: dict) -> str:
     """PySPH's GasDScheme density + force on the same lattice, 2 threads, next to ours (own process)."""
-    from . import peers
+    from . import peers  # here, not at the top: `python -m bridge.bench.peers` must not find itself imported
 
     if not peers.available().get("pysph"):
         return "PySPH: not installed here; no PySPH comparison in this run (target instead: >= 1e6 updates/s on 2 threads)"
@@ -67,8 +69,6 @@ def _pysph_line(n_side: int, seed: int, ours: dict) -> str:
 
 def bench_sph(sides=(22, 46, 100), threads=(1, 2), seed: int = 7, repeats: int = 3) -> str:
     """The SPH table (a string)."""
-    from .bench import cpu_name  # bench.py imports this module for its table of benchmarks
-
     lines = [
         f"machine: {cpu_name()}, {os.cpu_count()} logical CPUs; periodic unit box, perturbed sc lattice "
         f"(10% of the spacing, seed {seed}), cubic spline, 58 neighbours, u = 1",

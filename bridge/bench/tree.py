@@ -15,7 +15,7 @@ For Plummer spheres (fixed seed) of each N and each opening angle theta:
   bounds, no sort) and the subset evaluated. The last column is the cost
   relative to the full evaluation;
 * the same full evaluation in pytreegrav and rebound's tree when they are
-  installed (``bridge.peers``), each in its own subprocess (numba's threads
+  installed (``bridge.bench.peers``), each in its own subprocess (numba's threads
   must not spin beside ours), against the direct oracle with its own
   softening law, and the ratio of their time to ours (build + full).
 """
@@ -31,6 +31,8 @@ import numpy as np
 from codes._native import _core
 from codes.gravity import TreeField, direct_field
 from codes.ic import plummer
+
+from .machine import cpu_name
 
 __all__ = ["bench_tree"]
 
@@ -59,10 +61,8 @@ def _refreshed(tree, moved, sub):
 
 def _peer_rows(x, m, idx, theta, threads, t_ours, max_rebound_n):
     """Rows for the installed peers (name, seconds, rms, p99, note)."""
-    try:
-        from . import peers
-    except ImportError:
-        return [("peers", None, None, None, "bridge.peers not available")]
+    from . import peers  # here, not at the top: `python -m bridge.bench.peers` must not find itself imported
+
     have = peers.available()
     rows = []
     if have.get("pytreegrav"):
@@ -86,8 +86,6 @@ def _peer_rows(x, m, idx, theta, threads, t_ours, max_rebound_n):
 def bench_tree(sizes=(10_000, 100_000, 1_000_000), thetas=(0.5, 0.7), threads: int = 2,
                max_rebound_n: int = 200_000) -> str:
     """The tree-gravity table (a string)."""
-    from .bench import cpu_name
-
     lines = [
         (f"machine: {cpu_name()}, {os.cpu_count()} logical CPUs; AVX-512 kernels: {_core.simd_available()}; "
          f"threads: {threads}"),

@@ -1,6 +1,4 @@
-"""Benchmarks (``python -m bridge bench NAME``): each prints a table measured in one run.
-
-``direct``: pair interactions per second of the C++ direct-summation kernel on
+"""``python -m bridge bench direct``: pair interactions per second of the C++ direct-summation kernel on
 a Plummer sphere, N = 1e4 and 3e4, 1 and 2 threads, next to NumPy direct
 summation (the package's twin) and rebound's ``basic`` gravity measured in the
 same run, and GFLOP/s (``_core.direct_flops_per_pair`` flops per softened
@@ -12,7 +10,6 @@ from __future__ import annotations
 
 import ctypes
 import os
-import platform
 import time
 
 import numpy as np
@@ -21,10 +18,9 @@ from codes._native import _core
 from codes.gravity import direct_field, direct_field_numpy
 from codes.ic import plummer
 
-from .bench_sph import bench_sph
-from .bench_tree import bench_tree
+from .machine import cpu_name
 
-__all__ = ["bench_direct", "bench_sph", "bench_tree", "measure_peak"]
+__all__ = ["bench_direct", "measure_peak"]
 
 
 def _best(fn, repeats: int) -> float:
@@ -58,17 +54,6 @@ def _rebound_pairs_per_s(x, m, eps) -> float:
     v["mass"][...] = m
     t = _best(lambda: rebound.clibrebound.reb_simulation_update_acceleration(ctypes.byref(sim)), 2)
     return len(m) * (len(m) - 1) / t
-
-
-def cpu_name() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
 
 
 def bench_direct(sizes=(10_000, 30_000), threads=(1, 2), numpy_targets: int = 200) -> str:
@@ -110,5 +95,3 @@ def bench_direct(sizes=(10_000, 30_000), threads=(1, 2), numpy_targets: int = 20
                  "N(N-1) pairs, serial (the wheel's build).")
     return "\n".join(lines)
 
-
-BENCHES = {"direct": bench_direct, "sph": bench_sph, "tree": bench_tree}
