@@ -26,13 +26,12 @@ import platform
 
 import numpy as np
 
-from .scenes import FAST_RUNNERS
+from .scenes import SCENES
 
-__all__ = ["sweep", "write", "SWEEPS", "REFERENCE", "RUNNERS", "position_error"]
+__all__ = ["sweep", "write", "SWEEPS", "REFERENCE", "position_error"]
 
 SWEEPS = {"step_factor": (0.2, 0.1, 0.05), "cfl": (0.4, 0.3, 0.15), "theta": (0.8, 0.5, 0.3)}
 REFERENCE = {"step_factor": 0.025, "cfl": 0.075, "theta": 0.2}
-RUNNERS = FAST_RUNNERS
 
 
 def position_error(x, x_ref) -> float:
@@ -44,7 +43,7 @@ def position_error(x, x_ref) -> float:
 
 def sweep(scene: str = "evrard", n: int = 2000, t_end: float = 1.0) -> list[dict]:
     """The reference run, then one run per (integrator, parameter, value): the rows of the table."""
-    run = functools.partial(RUNNERS[scene], n=n, t_end=t_end, outputs=1, keep_state=True)
+    run = functools.partial(SCENES[scene].run, n=n, t_end=t_end, outputs=1, keep_state=True)
     ref = run(integrator="ind", **REFERENCE)
     x_ref = ref["state"]["position"]
     rows = [{"integrator": "reference (ind)", "parameter": "all", "value": "tight", "error": 0.0,

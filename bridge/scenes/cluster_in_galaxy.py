@@ -24,8 +24,9 @@ from codes.gravity import DirectGravity, ReboundGravity
 from codes.ic import plummer
 
 from ..bridge import Bridge
+from .registry import Scene, declared, register
 
-__all__ = ["build", "run", "table", "make_cluster", "make_galaxy", "circular_speed", "internal_energy",
+__all__ = ["build", "run", "table", "SCENE", "make_cluster", "make_galaxy", "circular_speed", "internal_energy",
            "GALAXY_UNITS", "CLUSTER_UNITS"]
 
 GALAXY_UNITS = nbody_units(mass=1e10 * u.Msun, length=1 * u.kpc)
@@ -71,9 +72,10 @@ def build(n_cluster: int = 500, n_galaxy: int = 1000, galaxy_code: str = "reboun
     return system, cluster, galaxy
 
 
-def run(t_end=50 * u.Myr, n_cluster: int = 500, n_galaxy: int = 1000, galaxy_code: str = "rebound",
-        outputs: int = 5) -> list[dict]:
-    """Evolve the scene; one row per output time with orbit, energy errors and wall time."""
+def run(t_end, n_cluster: int, n_galaxy: int, galaxy_code: str, outputs: int, progress=lambda *a: None) -> list[dict]:
+    """Evolve the scene; one row per output time with orbit, energy errors and wall time.
+
+    ``progress(scene, "", row)`` is called after each output (row: t, t_end, wall in Myr and s, Bridge steps)."""
     system, cluster, galaxy = build(n_cluster, n_galaxy, galaxy_code)
     e_cl0, e_gal0 = internal_energy(cluster), galaxy.kinetic() + galaxy.potential()
     rows, t0 = [], time.perf_counter()
@@ -88,6 +90,8 @@ def run(t_end=50 * u.Myr, n_cluster: int = 500, n_galaxy: int = 1000, galaxy_cod
             "dE_galaxy": abs(e_gal / e_gal0 - 1),
             "wall_s": time.perf_counter() - t0,
         })
+        progress("cluster_in_galaxy", "", {"t": rows[-1]["t_Myr"], "t_end": float(t_end.to_value(u.Myr)),
+                                           "wall": rows[-1]["wall_s"], "steps": system.counters["steps"]})
     rows[-1]["counters"] = dict(system.counters, cluster_steps=cluster.counters.steps,
                                 galaxy_steps=galaxy.counters.steps)
     system.stop()
@@ -115,3 +119,25 @@ def table(rows: list[dict]) -> str:
     lines.append("cluster internal energy changes by the galaxy's tides (the same at 4x smaller steps); "
                  "the galaxy feels only itself, so its |dE/E| is integration error")
     return "\n".join(lines)
+
+
+def _run_scene(n: int = 500, t_end: float = 50.0, outputs: int = 5, n_galaxy: int = 1000,
+               galaxy_code: str = "rebound", progress=lambda *a: None) -> dict:
+    """The registry's run: t_end in Myr, n cluster particles."""
+    rows = run(t_end * u.Myr, n, n_galaxy, galaxy_code, outputs, progress)
+    return {"scene": "cluster_in_galaxy", "n": n, "n_galaxy": n_galaxy, "galaxy_code": galaxy_code, "rows": rows}
+
+
+def _scene_table(results: list[dict]) -> str:
+    return "\n\n".join(
+        f"scene cluster_in_galaxy: Plummer cluster (N = {r['n']}, DirectGravity) in a live Plummer galaxy "
+        f"(N = {r['n_galaxy']}, {r['galaxy_code']}), Bridge dt = 1 Myr, one-way coupling\n" + table(r["rows"])
+        for r in results)
+
+
+SCENE = register(Scene(
+    name="cluster_in_galaxy", what="a star cluster orbiting in a live galaxy, coupled by the Bridge (gravity only)",
+    codes=("direct", "rebound"), run=_run_scene, table=_scene_table,
+    parameters=declared(_run_scene, ("n", "", "cluster particles"), ("t_end", "Myr", "end time"),
+                        ("outputs", "", "outputs (rows of the table)"), ("n_galaxy", "", "galaxy particles"),
+                        ("galaxy_code", "", "the galaxy's gravity code", "rebound", "direct"), option=True)))

@@ -11,6 +11,8 @@ the energy error against time and the paper's Tables 1 (wall time) and 2
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from codes.gravity import TreeGravity
@@ -20,9 +22,10 @@ from codes.ic import evrard
 from ..fast import FAST
 from ..runner import drive
 from .output import write_output
+from .registry import Parameter, Scene, declared, output_times, register
 from .tables import tables
 
-__all__ = ["build", "run", "tables", "profiles", "shock_radius", "DEFAULTS"]
+__all__ = ["build", "run", "tables", "profiles", "shock_radius", "DEFAULTS", "EVRARD", "EXPLOSION"]
 
 DEFAULTS = {"evrard": {"n": 5000, "t_end": 3.0, "u": 0.05},
             "explosion": {"n": 5000, "t_end": 5.0, "u": 0.05e-3}}
@@ -56,7 +59,8 @@ def run(name: str = "evrard", n: int | None = None, t_end: float | None = None, 
     ``keep_state``: also return the final gas state (``result["state"]``:
     position, velocity, u, h, rho, for comparison with a reference run; not
     JSON-serialisable). ``progress(scene, integrator, row)`` is called after
-    each output (the CLI prints it on a TTY). ``checkpoint``: a
+    each output, the row with the last output time t_end and the gravity steps so
+    far (the CLI shows it on a TTY). ``checkpoint``: a
     :class:`bridge.runner.Checkpointing` (checkpoints, restart; docs/checkpoints.md).
     ``snapshots``: a directory for GADGET-layout HDF5 snapshots at the start
     and every output (codes.io)."""
@@ -64,13 +68,13 @@ def run(name: str = "evrard", n: int | None = None, t_end: float | None = None, 
     n = d["n"] if n is None else n
     t_end = d["t_end"] if t_end is None else t_end
     system, gas, gravity = build(name, n, integrator, **kw)
-    grid = system.dt_max
-    times = np.unique(np.maximum(np.round(np.linspace(0, t_end, outputs + 1)[1:] / grid), 1) * grid)
+    times = output_times(t_end, outputs, system.dt_max)
     args = dict(name=name, n=n, t_end=t_end, outputs=outputs, integrator=integrator, **kw)
     meta = {"scene": name, "integrator": integrator, "parameters": args}
     if checkpoint is None or checkpoint.restart is None:
         write_output(snapshots, 0, system.model_time, {0: gas.particles}, None, meta)
-    history = drive(system, name, times, progress=progress, checkpoint=checkpoint, args=args,
+    history = drive(system, name, times, checkpoint=checkpoint, args=args,
+                    progress=lambda s, i, row: progress(s, i, {**row, "t_end": times[-1], "steps": system.counters.gravity_steps}),
                     output=lambda k, t: write_output(snapshots, k, t, {0: gas.particles}, None, meta))
     c, hc, tc = system.counters, gas.counters, gravity.tree_counters
     out = {
@@ -127,3 +131,24 @@ def shock_radius(prof: dict) -> float:
     jump = np.diff(vr)  # infall (negative) outside, ~0 inside: v_r rises inward across the shock
     k = int(np.argmin(jump))  # largest drop of v_r going outward
     return float(np.sqrt(r[k] * r[k + 1]))
+
+
+def _declare(name: str, what: str) -> Scene:
+    d = DEFAULTS[name]
+    return register(Scene(
+        name=name, what=what, codes=("sph", "tree"), fast=True,
+        parameters=(
+            Parameter("n", d["n"], "", "gas particles", option=True),
+            Parameter("t_end", d["t_end"], "N-body time", "end time", option=True),
+            Parameter("outputs", 5, "", "outputs (rows of the energy table)", option=True),
+            *declared(build, ("cfl", "", "Courant factor of the hydro steps"),
+                      ("step_factor", "", "gravity step factor C_g"), ("theta", "", "tree opening angle"),
+                      ("eps", "N-body length", "gravitational softening"),
+                      ("dt_max", "N-body time", "longest step (outputs fall on its multiples)"))),
+        run=functools.partial(run, name=name), table=tables,
+        count=lambda n: len(evrard(n)),
+        count_why="the Evrard sphere is a cubic lattice cut to the unit sphere, so only some counts exist"))
+
+
+EVRARD = _declare("evrard", "Evrard (1988) collapse of a cold gas sphere, FAST or Ind (Saitoh & Makino 2010 test 1)")
+EXPLOSION = _declare("explosion", "the Evrard sphere 1000x colder with 0.1 |W| of heat at its centre (test 2)")

@@ -41,8 +41,10 @@ from codes.ic.galaxy import DEFAULT_CONVERTER, galaxy
 from ..fast import FAST
 from ..runner import drive
 from .output import write_output
+from .registry import Parameter, Scene, declared, output_times, register
+from .tables import tables
 
-__all__ = ["UNITS", "DEFAULTS", "build", "run", "phases", "components"]
+__all__ = ["UNITS", "DEFAULTS", "SCENE", "build", "run", "phases", "components"]
 
 UNITS = DEFAULT_CONVERTER
 """1e10 Msun, 1 kpc, G = 1."""
@@ -120,14 +122,14 @@ def run(n: int | None = None, t_end: float | None = None, outputs: int = 8, inte
     n = DEFAULTS["n"] if n is None else n
     t_end = DEFAULTS["t_end"] if t_end is None else t_end
     system, gas, gravity = build(n, integrator, **kw)
-    grid = system.dt_max
-    times = np.unique(np.maximum(np.round(np.linspace(0, t_end, outputs + 1)[1:] / grid), 1) * grid)
+    times = output_times(t_end, outputs, system.dt_max)
     args = dict(n=n, t_end=t_end, outputs=outputs, integrator=integrator, **kw)
     parts = {0: gas.particles, 1: system.systems[1].particles, 4: system.systems[2].particles}
     meta = {"scene": "galaxy", "integrator": integrator, "parameters": args}
     if checkpoint is None or checkpoint.restart is None:
         write_output(snapshots, 0, system.model_time, parts, UNITS, meta)
-    history = drive(system, "galaxy", times, args=args, progress=progress, checkpoint=checkpoint,
+    history = drive(system, "galaxy", times, args=args, checkpoint=checkpoint,
+                    progress=lambda s, i, row: progress(s, i, {**row, "t_end": times[-1], "steps": system.counters.gravity_steps}),
                     row=lambda s, e: {"injected": e["injected"], "radiated": e["radiated"], **phases(gas)},
                     output=lambda k, t: write_output(snapshots, k, t, parts, UNITS, meta))
     span = max(h["level_span"] for h in history)
@@ -157,3 +159,19 @@ def run(n: int | None = None, t_end: float | None = None, outputs: int = 8, inte
         out["state"] = {"position": gas.positions.copy(),
                         "all_positions": np.concatenate([s.positions for s in system.systems])}
     return out
+
+
+SCENE = register(Scene(
+    name="galaxy", what="disk galaxy in a live halo, gas with cooling and supernova-like heating, FAST or Ind",
+    codes=("sph", "collisionless", "tree"), fast=True, table=tables, run=run,
+    parameters=(
+        Parameter("n", DEFAULTS["n"], "", "gas particles (and 4n/3 dark-matter, n/3 star particles)", option=True),
+        Parameter("t_end", DEFAULTS["t_end"], "code time (4.71 Myr)", "end time", option=True),
+        Parameter("outputs", 5, "", "outputs (rows of the energy table)", option=True),
+        *declared(build, ("cfl", "", "Courant factor of the hydro steps"),
+                  ("step_factor", "", "gravity step factor C_g"), ("theta", "", "tree opening angle"),
+                  ("eps", "kpc", "gravitational softening"),
+                  ("dt_max", "code time (4.71 Myr)", "longest step (outputs fall on its multiples)"),
+                  ("sn_rate", "1 / Myr", "heating events per Myr"),
+                  ("seed", "", "seed of the initial conditions (the heating's is seed + 1)"),
+                  ("max_ratio_level", "", "a gas gravity step spans at most 2^this of its hydro steps")))))

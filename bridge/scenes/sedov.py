@@ -17,7 +17,9 @@ from codes.analytic import sedov
 from codes.hydro import SPH, kernel
 from codes.ic import lattice
 
-__all__ = ["blast", "measure", "run", "table", "BOX"]
+from .registry import Scene, declared, register
+
+__all__ = ["blast", "measure", "run", "table", "SCENE", "BOX"]
 
 BOX = 1.2  # R(0.1) = 0.458 stays inside the half box 0.6
 
@@ -66,8 +68,10 @@ def measure(code, centre, e0, t, sol):
     return (r_shock - R) / R, l1, abs(e - e0 - code.injected_energy) / code.injected_energy
 
 
-def run(n: int = 32, times=(0.05, 0.1)) -> list[dict]:
-    """Shock radius, density L1 and energy error against time and wall time."""
+def run(n: int = 32, times=(0.05, 0.1), progress=lambda *a: None) -> list[dict]:
+    """Shock radius, density L1 and energy error against time and wall time, on a lattice of n^3.
+
+    ``progress(scene, "", row)`` is called after each time (row: t, t_end, wall, steps)."""
     sol = sedov(5.0 / 3.0)
     t0 = time.perf_counter()
     code, centre, e0 = blast(n)
@@ -76,7 +80,14 @@ def run(n: int = 32, times=(0.05, 0.1)) -> list[dict]:
         dr, l1, de = measure(code, centre, e0, t, sol)
         rows.append({"t": t, "N": len(code.particles), "dR/R": dr, "L1 rho": l1, "dE/E": de,
                      "wall": time.perf_counter() - t0})
+        progress("sedov", "", {"t": t, "t_end": times[-1], "wall": rows[-1]["wall"], "steps": code.counters.steps})
     return rows
+
+
+def _run_scene(n: int = 32**3, progress=lambda *a: None) -> dict:
+    """The registry's run: ``n`` particles asked for, the lattice of side round(n^(1/3)) given."""
+    rows = run(round(n ** (1 / 3)), progress=progress)
+    return {"scene": "sedov", "n": rows[0]["N"], "rows": rows}
 
 
 def table(rows) -> str:
@@ -85,3 +96,10 @@ def table(rows) -> str:
     lines += [f"{r['t']:>6} {r['N']:>8} {r['dR/R']:>+8.3f} {r['L1 rho']:>8.3f} {r['dE/E']:>9.2e} {r['wall']:>8.2f}"
               for r in rows]
     return "\n".join(lines)
+
+
+SCENE = register(Scene(
+    name="sedov", what="the Sedov-Taylor blast, SPH alone against the similarity solution", codes=("sph",),
+    parameters=declared(_run_scene, ("n", "", "particles"), option=True), run=_run_scene,
+    table=lambda results: "\n\n".join(table(r["rows"]) for r in results),
+    count=lambda n: round(n ** (1 / 3)) ** 3, count_why="the blast runs on a cubic lattice of side round(n^(1/3))"))

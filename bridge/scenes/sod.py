@@ -17,7 +17,9 @@ from codes.analytic import riemann
 from codes.hydro import SPH
 from codes.ic import shock_tube
 
-__all__ = ["run_tube", "l1_errors", "run", "table", "LEFT", "RIGHT"]
+from .registry import Scene, declared, register
+
+__all__ = ["run_tube", "l1_errors", "run", "table", "SCENE", "LEFT", "RIGHT"]
 
 LEFT, RIGHT = (1.0, 1.0, 0.0), (0.125, 0.1, 0.0)  # (rho, P, v)
 
@@ -65,3 +67,15 @@ def table(rows) -> str:
         lines.append(f"{r['n_left']:>6} {r['N']:>8} {r['wall']:>8.2f} {r['L1 rho']:>9.4f} {r['L1 v']:>9.4f} "
                      f"{r['L1 P']:>9.4f} {r['dE/E']:>10.2e}")
     return "\n".join(lines)
+
+
+def _run_scene(t_end: float, progress=None) -> dict:
+    """The registry's run; no progress: each tube is one evolve_model call, with nothing to report inside."""
+    return {"scene": "sod", "rows": run(t_end=t_end)}
+
+
+SCENE = register(Scene(
+    name="sod", what="the Sod shock tube in 3D, SPH alone against the exact Riemann solution, three resolutions",
+    codes=("sph",), parameters=declared(run, ("t_end", "", "end time (waves stay in 0.6 < x < 1.4 to 0.2)"),
+                                        option=True),
+    run=_run_scene, table=lambda results: "\n\n".join(table(r["rows"]) for r in results)))

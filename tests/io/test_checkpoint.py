@@ -237,6 +237,8 @@ def test_cli_sigterm_writes_a_checkpoint_exits_75_and_restart_finishes(tmp_path)
     args = ["--n", "300", "--t-end", "2", "--outputs", "2"]
     proc = subprocess.Popen([sys.executable, "-m", "bridge", "run", "explosion", *args, "--checkpoint", str(path)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+    line = proc.stderr.readline()  # the lattice sphere's count first, then the run's start
+    assert "--n 300: scene explosion runs with n = 389" in line, line
     line = proc.stderr.readline()  # printed once the signal handlers are in place
     assert "running from t = 0" in line, line
     proc.send_signal(signal.SIGTERM)
