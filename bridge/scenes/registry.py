@@ -113,10 +113,14 @@ def register(scene: Scene) -> Scene:
         for other in SCENES.values():
             q = other.parameter(p.name)
             if q is not None and q.option and (q.kind, q.choices) != (p.kind, p.choices):
-                raise ValueError(f"scene {scene.name}: option {p.flag} takes {p.kind.__name__} {p.choices or ''}, "
-                                 f"in scene {other.name} {q.kind.__name__} {q.choices or ''}; rename one")
+                raise ValueError(f"scene {scene.name}: option {p.flag} takes {_values(p)}, but {_values(q)} in "
+                                 f"scene {other.name}; rename one of them")
     SCENES[scene.name] = scene
     return scene
+
+
+def _values(p: Parameter) -> str:
+    return p.kind.__name__ + (f" in {p.choices}" if p.choices else "")
 
 
 def declared(fn: Callable, *specs: tuple[str, ...], option: bool = False) -> tuple[Parameter, ...]:
