@@ -95,7 +95,7 @@ def test_progress_is_one_rewritten_line_on_a_terminal_and_nothing_elsewhere(monk
     shown = term.getvalue()
     assert shown.count("\r") == 2 and shown.count("\n") == 1 and shown.endswith("\n")
     assert shown.split("\r")[2].split() == ["explosion", "fast:", "t", "=", "2.5", "/", "5", "steps", "90",
-                                            "wall", "6.0", "s", "ETA", "6", "s"]  # 6 s more at 2.5 per 6 s
+                                            "wall", "6.0", "s", "ETA", "6.0", "s"]  # 6 s more at 2.5 per 6 s
     quiet = io.StringIO()
     ProgressLine(quiet)("explosion", "fast", {"t": 1.0, "t_end": 5.0, "wall": 2.0})
     assert quiet.getvalue() == ""

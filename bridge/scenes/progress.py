@@ -25,7 +25,7 @@ class ProgressLine:
         if not self.stream.isatty():
             return
         t, t_end, wall = row["t"], row["t_end"], row["wall"]
-        eta = f"{wall * (t_end - t) / t:.0f} s" if t > 0 else "-"
+        eta = f"{wall * (t_end - t) / t:.1f} s" if t > 0 else "-"
         steps = f"  steps {row['steps']}" if "steps" in row else ""
         name = f"{scene} {label}" if label else scene
         text = f"{name}: t = {t:.4g} / {t_end:.4g}{steps}  wall {wall:.1f} s  ETA {eta}"
