@@ -54,7 +54,8 @@ def test_a_registered_scene_is_a_choice_with_its_options_help_and_set_names(caps
 def test_set_takes_only_the_scene_s_declared_parameters(capsys):
     for argv, says in [
         (["run", "evrard", "--set", "gamma=1.4"],
-         "--set gamma: scene evrard has no such parameter; choose from ['cfl', 'dt_max', 'eps', 'step_factor', 'theta']"),
+         "--set gamma: scene evrard has no such parameter; "
+         "choose from ['cfl', 'dt_max', 'eps', 'step_factor', 'theta']"),
         (["run", "galaxy", "--set", "n=100"], "--set n: give it as --n"),
         (["run", "galaxy", "--set", "eps=small"], "--set eps: 'small' is not a number"),
         (["run", "galaxy", "--set", "eps"], "--set wants name=value"),
@@ -114,7 +115,7 @@ def test_an_option_means_one_type_in_every_scene(monkeypatch):
     monkeypatch.setattr(registry, "SCENES", dict(SCENES))
     clash = Scene(name="clash", what="", codes=(), run=None, table=None,
                   parameters=(Parameter("n", "many", "", "particles", option=True),))
-    with pytest.raises(ValueError, match="option --n takes str, but int in scene cluster_in_galaxy; rename one of them"):
+    with pytest.raises(ValueError, match="option --n takes str, but int in scene cluster_in_galaxy; rename one"):
         registry.register(clash)
     with pytest.raises(ValueError, match="'evrard' is registered twice"):
         registry.register(SCENES["evrard"])

@@ -22,6 +22,7 @@ from codes.ic import evrard
 from ..fast import FAST
 from ..runner import drive
 from .output import write_output
+from .progress import fast_progress
 from .registry import Parameter, Scene, declared, output_times, register
 from .tables import tables
 
@@ -74,7 +75,7 @@ def run(name: str = "evrard", n: int | None = None, t_end: float | None = None, 
     if checkpoint is None or checkpoint.restart is None:
         write_output(snapshots, 0, system.model_time, {0: gas.particles}, None, meta)
     history = drive(system, name, times, checkpoint=checkpoint, args=args,
-                    progress=lambda s, i, row: progress(s, i, {**row, "t_end": times[-1], "steps": system.counters.gravity_steps}),
+                    progress=fast_progress(progress, system, times[-1]),
                     output=lambda k, t: write_output(snapshots, k, t, {0: gas.particles}, None, meta))
     c, hc, tc = system.counters, gas.counters, gravity.tree_counters
     out = {

@@ -41,6 +41,7 @@ from codes.ic.galaxy import DEFAULT_CONVERTER, galaxy
 from ..fast import FAST
 from ..runner import drive
 from .output import write_output
+from .progress import fast_progress
 from .registry import Parameter, Scene, declared, output_times, register
 from .tables import tables
 
@@ -129,7 +130,7 @@ def run(n: int | None = None, t_end: float | None = None, outputs: int = 8, inte
     if checkpoint is None or checkpoint.restart is None:
         write_output(snapshots, 0, system.model_time, parts, UNITS, meta)
     history = drive(system, "galaxy", times, args=args, checkpoint=checkpoint,
-                    progress=lambda s, i, row: progress(s, i, {**row, "t_end": times[-1], "steps": system.counters.gravity_steps}),
+                    progress=fast_progress(progress, system, times[-1]),
                     row=lambda s, e: {"injected": e["injected"], "radiated": e["radiated"], **phases(gas)},
                     output=lambda k, t: write_output(snapshots, k, t, parts, UNITS, meta))
     span = max(h["level_span"] for h in history)

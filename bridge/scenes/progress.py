@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-__all__ = ["ProgressLine"]
+__all__ = ["ProgressLine", "fast_progress"]
 
 
 class ProgressLine:
@@ -38,3 +38,9 @@ class ProgressLine:
             self.stream.write("\n")
             self.stream.flush()
             self.shown = False
+
+
+def fast_progress(progress, system, t_end: float):
+    """runner.drive's ``progress`` for a FAST scene: ``progress`` with t_end and the gravity steps in the row."""
+    return lambda scene, integrator, row: progress(scene, integrator, {**row, "t_end": t_end,
+                                                                       "steps": system.counters.gravity_steps})
