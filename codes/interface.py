@@ -1,6 +1,6 @@
 """The protocols every code satisfies, the typed exceptions, and code parameters.
 
-Two layers, one object (design.md section 2):
+Two layers, one object (docs/architecture.md):
 
 * the **user layer** speaks astropy Quantities and AMUSE names:
   ``particles``, ``model_time``, ``evolve_model(t_end)``, ``kinetic_energy``,
@@ -335,7 +335,7 @@ def model_target_time(name: str, t_end, converter, now: float) -> float:
 
 
 class GravityCode(Code, System, GravityField):
-    """A self-gravitating particle code: a system and a field (design.md section 2)."""
+    """A self-gravitating particle code: a system and a field (docs/architecture.md)."""
 
     @abc.abstractmethod
     def potential(self) -> float:

@@ -15,7 +15,7 @@ targets" for three kinds of target:
   set);
 * arbitrary points (``field_at(points)``), grouped by their own Morton order.
 
-Tree reuse (design.md section 4): ``refresh(positions)`` keeps the topology
+Tree reuse (docs/tree.md): ``refresh(positions)`` keeps the topology
 and recomputes every node's moments and particle bounding box (O(N), no
 sort). The opening criterion is evaluated on those actual bounds, so a
 refreshed tree gives forces of the same accuracy as a fresh one; only its
