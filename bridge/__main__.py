@@ -36,6 +36,7 @@ from pathlib import Path
 
 from codes.errors import ParameterError, SnapshotError
 
+from .bench import BENCHES
 from .runner import EXIT_FAILED, EXIT_INTERRUPTED, Checkpointing, Interrupted, RunFailed, parse_every, \
     restart_arguments
 from .scenes import SCENES
@@ -114,7 +115,7 @@ def _parser() -> tuple[argparse.ArgumentParser, list[str]]:
     rep.add_argument("--t-end", type=float, default=1.0, help="end time (default 1)")
     rep.add_argument("--out", default="docs/results", help="directory for the table and plot (default docs/results)")
     bench = sub.add_parser("bench", help="run a benchmark")
-    bench.add_argument("name", choices=["direct", "sph", "tree"])
+    bench.add_argument("name", choices=list(BENCHES))
     bench.add_argument("--sizes", type=lambda s: [int(float(v)) for v in s.split(",")], default=None,
                        help="comma-separated particle numbers, e.g. 1e4,1e5 (default: the bench's own)")
     bench.add_argument("--thetas", type=lambda s: [float(v) for v in s.split(",")], default=None,
@@ -263,8 +264,6 @@ def main(argv=None) -> int:
     parser, fast_options = _parser()
     args = parser.parse_args(argv)
     if args.command == "bench":
-        from .bench import BENCHES
-
         if args.sizes is not None and any(n <= 0 for n in args.sizes):
             parser.error("--sizes must be positive")
         kwargs = {}
