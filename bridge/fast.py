@@ -249,6 +249,14 @@ class FAST(System, GravityField):
                 # again there, after the hydro code has chosen), so it is fitted to start
                 # there and end by `stop`.
                 g = idx[gas]
+                if old is None:
+                    # an era start, every particle synchronised: a hydro step chosen before
+                    # this era (or at the code's start) must still end by its sync point
+                    cur = self._hydro_levels(g)
+                    fitted = tl.fit_levels(cur, now, stop, K)
+                    cut = fitted > cur
+                    if cut.any():
+                        self._set_ceilings(g[cut], fitted[cut])  # synchronised: taken at once
                 want = self._desired(acc[gas], g, self._origin + now * self.tick)
                 nxt = tl.step_ends(now, self._hydro_levels(g), K)
                 inside = nxt < stop

@@ -10,9 +10,9 @@ With a :class:`Checkpointing` it also
 
 * writes a checkpoint (:mod:`codes.io.checkpoint`) every wall-clock interval
   or every interval of model time, always at a synchronised time: the
-  system is evolved one ``dt_max`` at a time (FAST's eras end there and every
-  particle is synchronised; splitting ``evolve`` at era ends changes no bit
-  of the result), and a checkpoint is due only at those ends;
+  system is evolved from one sync point to the next (``FAST.next_sync_time``:
+  era ends and the output times; splitting ``evolve`` there changes no bit of
+  the result), and a checkpoint is due only at those points;
 * restarts from a checkpoint: the scene has built its codes with the
   arguments stored in the checkpoint, the state is restored into them and
   the loop goes on where the checkpoint was written, with the history and
@@ -164,7 +164,8 @@ def drive(system, scene: str, times, *, args: dict, progress=lambda *a: None,
     values; stored in checkpoints, so a restart builds the same codes). Each
     row holds t, the energy error dE/E = (budget - budget_0) / |total_0| and
     the wall time since the start; ``row(system, energy)`` may add columns.
-    ``progress(scene, integrator, row)`` is called after each output, and
+    ``progress(scene, integrator, row)`` is called after each output (and with t and wall
+    only at each sync point between outputs), and
     ``output(k, t)`` (a snapshot writer) with the output's number k >= 1.
     """
     ck = checkpoint
@@ -214,7 +215,9 @@ def drive(system, scene: str, times, *, args: dict, progress=lambda *a: None,
                             f"{scene} {integrator}: the step from t = {t_was:.9g} to {t_next:.9g} failed: {exc}. "
                             f"The last synchronised time was t = {t_was:.9g}; last good checkpoint: {_last(written)}",
                             None if written is None else written[0], t_was) from exc
-                    if system.time == t_out:
+                    if system.time != t_out:
+                        progress(scene, integrator, {"t": system.time, "wall": wall()})  # between outputs
+                    else:
                         e = system.energy()
                         history.append({"t": t_out, "dE/E": (e["budget"] - e0["budget"]) / abs(e0["total"]),
                                         "wall": wall(), **(row(system, e) if row is not None else {})})

@@ -106,9 +106,15 @@ def test_progress_is_one_rewritten_line_on_a_terminal_and_nothing_elsewhere(monk
     assert term.getvalue().startswith("\rplummer: t = 0.125 / 0.25  steps ") and term.getvalue().endswith("\n")
 
 
-def test_output_times_round_to_the_fast_grid_and_merge():
-    assert registry.output_times(1.0, 3, 1 / 16).tolist() == [0.3125, 0.6875, 1.0]
-    assert registry.output_times(0.01, 2, 1 / 16).tolist() == [0.0625]  # at least one grid step, once
+def test_output_times_are_the_times_asked_for():
+    assert registry.output_times(1.0, 4).tolist() == [0.25, 0.5, 0.75, 1.0]
+    assert registry.output_times(0.123, 3)[-1] == 0.123  # the end to the bit
+
+
+def test_a_run_ends_exactly_at_its_t_end():
+    # the case: --t-end 0.123 once ended at 0.125 (the FAST grid); now at 0.123 to the bit
+    res = registry.SCENES["evrard"].run(n=300, t_end=0.123, outputs=2, integrator="fast")
+    assert res["t_end"] == 0.123 and [h["t"] for h in res["history"]] == [0.0615, 0.123]
 
 
 def test_an_option_means_one_type_in_every_scene(monkeypatch):

@@ -69,7 +69,7 @@ def run(name: str = "evrard", n: int | None = None, t_end: float | None = None, 
     n = d["n"] if n is None else n
     t_end = d["t_end"] if t_end is None else t_end
     system, gas, gravity = build(name, n, integrator, **kw)
-    times = output_times(t_end, outputs, system.dt_max)
+    times = output_times(t_end, outputs)
     args = dict(name=name, n=n, t_end=t_end, outputs=outputs, integrator=integrator, **kw)
     meta = {"scene": name, "integrator": integrator, "parameters": args}
     if checkpoint is None or checkpoint.restart is None:

@@ -123,7 +123,7 @@ def run(n: int | None = None, t_end: float | None = None, outputs: int = 8, inte
     n = DEFAULTS["n"] if n is None else n
     t_end = DEFAULTS["t_end"] if t_end is None else t_end
     system, gas, gravity = build(n, integrator, **kw)
-    times = output_times(t_end, outputs, system.dt_max)
+    times = output_times(t_end, outputs)
     args = dict(n=n, t_end=t_end, outputs=outputs, integrator=integrator, **kw)
     parts = {0: gas.particles, 1: system.systems[1].particles, 4: system.systems[2].particles}
     meta = {"scene": "galaxy", "integrator": integrator, "parameters": args}

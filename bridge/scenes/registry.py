@@ -130,10 +130,10 @@ def declared(fn: Callable, *specs: tuple[str, ...], option: bool = False) -> tup
                  for name, unit, help, *choices in specs)
 
 
-def output_times(t_end: float, outputs: int, grid: float) -> np.ndarray:
-    """The output times of a FAST scene: ``outputs`` even steps to ``t_end``, each rounded to the FAST grid.
+def output_times(t_end: float, outputs: int) -> np.ndarray:
+    """The output times of a FAST scene: ``outputs`` even steps to exactly ``t_end``.
 
-    FAST ends its steps on multiples of ``grid`` (its dt_max), so an output
-    falls on the nearest multiple (at least one grid step; duplicates merge)
-    and the last one may differ from t_end."""
-    return np.unique(np.maximum(np.round(np.linspace(0, t_end, outputs + 1)[1:] / grid), 1) * grid)
+    FAST ends exactly at any time (an end off its dt_max ladder is made a
+    sync point, codes.timeline.final_ladder), so these are the times asked
+    for; the last one is ``t_end`` to the bit."""
+    return np.linspace(0.0, t_end, outputs + 1)[1:]

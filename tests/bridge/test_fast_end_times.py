@@ -85,3 +85,14 @@ def test_final_ladder_refuses_a_stretch_below_the_deepest_step():
         tl.final_ladder(1e-12, 1.0, 30)
     with pytest.raises(TimeError):
         tl.final_ladder(2.0, 1.0, 30)
+
+
+@pytest.mark.parametrize("integrator", ["fast", "ind"])
+def test_ends_inside_an_era_leave_no_hydro_step_across_the_next_sync_point(integrator):
+    # galaxy dt_max = 0.25: 0.0625 and 0.125 are on the ladder but inside the first era. Ind once
+    # kept the hydro code's start-up level at the start of the era 0 -> 0.0625: a hydro step
+    # across the sync point, and the next kick found gas mid-step (StateError)
+    system, gas, _ = galaxy.build(400, integrator)
+    for t in (0.0625, 0.125, 0.3):
+        system.evolve(t)
+        assert system.time == t and gas.synchronised.all()

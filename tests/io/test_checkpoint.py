@@ -291,19 +291,20 @@ def test_cli_exit_code_70_on_a_failed_step(tmp_path, monkeypatch, capsys):
 
     real = FAST.evolve
 
-    def evolve(self, t_end):  # a step past t = 0.25 goes bad the way SPH reports it
-        if t_end > 0.25:
+    def evolve(self, t_end):  # a step past t = 0.4 goes bad the way SPH reports it
+        if t_end > 0.4:
             raise ParticleError(f"sph: particle 7 went bad at t = {t_end}: u = -1.0")
         real(self, t_end)
 
     monkeypatch.setattr(FAST, "evolve", evolve)
     path = tmp_path / "ck.h5"
     rc = main(["run", "explosion", "--n", "300", "--t-end", "1", "--checkpoint", str(path),
-               "--checkpoint-every", "sim:0.25"])
+               "--checkpoint-every", "sim:0.2"])
     err = capsys.readouterr().err
     assert rc == 70
-    assert "particle 7 went bad at t = 0.3125: u = -1.0" in err and f"{path} at t = 0.25 (left as it was)" in err
-    assert read_checkpoint(path).time == 0.25
+    # outputs at 0.2, 0.4, ...; the era after the output at 0.4 ends at 0.4 + dt_max = 0.4625
+    assert "particle 7 went bad at t = 0.4625: u = -1.0" in err and f"{path} at t = 0.4 (left as it was)" in err
+    assert read_checkpoint(path).time == 0.4
 
 
 # ---------------------------------------------------------------- bad checkpoints
