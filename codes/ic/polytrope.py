@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import checks
 from ..errors import ParameterError
 from ..particles import Particles
 from .lattice import smoothing_guess
@@ -23,6 +24,7 @@ __all__ = ["polytrope", "lane_emden"]
 
 def lane_emden(n: float, steps: int = 20000) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(xi, theta, -xi^2 theta') from the centre to the first zero of theta (the last point is at it)."""
+    n = checks.real_scalar("lane_emden", "index", n)
     if not 0 < n < 5:
         raise ParameterError(f"lane_emden: the index must be in (0, 5) (a finite radius), got {n}")
 
@@ -54,6 +56,9 @@ def polytrope(n: int, index: float = 1.5, n_neighbours: float = 58.0) -> Particl
     """About ``n`` equal-mass SPH particles of a polytrope of ``index`` (M = R = G = 1), at rest."""
     if not (isinstance(n, (int, np.integer)) and n >= 8):
         raise ParameterError(f"polytrope: n must be an integer >= 8, got {n}")
+    n_neighbours = checks.real_scalar("polytrope", "n_neighbours", n_neighbours)
+    if n_neighbours <= 1:
+        raise ParameterError(f"polytrope: n_neighbours must be > 1, got {n_neighbours}")
     xi, theta, mu = lane_emden(index)
     xi1, mu1 = xi[-1], mu[-1]
     rho_c = xi1**3 / (4 * np.pi * mu1)
