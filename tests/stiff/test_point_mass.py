@@ -44,8 +44,11 @@ def energy_error(integrator, t_end, step_factor=0.1):
     for t in np.arange(1, round(16 * t_end) + 1) / 16:
         f.evolve(t)
         deepest = max(deepest, int(f.level.max()))
-        # nesting at every sync point: no gas particle's hydro step is longer than its gravity step
-        assert np.all(gas.levels >= f.level[: len(gas.particles)])
+        if integrator == "fast":
+            # nesting: the hydro steps chosen at a sync point stay under the ceiling of the gravity
+            # step that ended there (Ind has no ceiling of its own: a gas particle's gravity step is
+            # its hydro step, which may grow at the sync point like any other)
+            assert np.all(gas.levels >= f.level[: len(gas.particles)])
     return abs(f.energy()["total"] / e0 - 1), deepest
 
 
