@@ -78,6 +78,11 @@ def test_plummer_scene_block_steps_converge_to_ias15_with_the_tree_opening_cells
     assert errs[0] / errs[1] > tol("rebound_ref.order2_ratio")
 
 
+def _centre(cluster):
+    """The cluster's centre of mass in kpc."""
+    return np.average(cluster.particles.position.to_value(u.kpc), axis=0, weights=cluster.masses)
+
+
 def test_cluster_in_galaxy_orbit_converges_to_ias15_at_second_order_in_the_bridge_step():
     # reference: the galaxy in IAS15 (same softening 0.3 kpc) with a test particle at the cluster's
     # centre of mass; the cluster's tides (10 pc against 8 kpc) move its centre by far less
@@ -90,14 +95,13 @@ def test_cluster_in_galaxy_orbit_converges_to_ias15_at_second_order_in_the_bridg
     for dt in (2.0, 1.0, 0.5):
         system, cluster, galaxy = scene.build(20, 100, "rebound", dt=dt * u.Myr)
         w = cluster.masses
-        com = lambda: np.average(cluster.particles.position.to_value(u.kpc), axis=0, weights=w)  # noqa: E731
         if ref is None:
-            x = np.vstack([galaxy.particles.position.to_value(u.kpc), com()])
+            x = np.vstack([galaxy.particles.position.to_value(u.kpc), _centre(cluster)])
             v = np.vstack([galaxy.particles.velocity.to_value(u.km / u.s),
                            np.average(cluster.particles.velocity.to_value(u.km / u.s), axis=0, weights=w)]) / km_s
             t = t_end.to_value(u.s) / units.time_si
             ref = rebound_run(np.append(galaxy.masses, 0.0), x, v, t, epsilon=0.3, n_active=len(galaxy.masses))
         system.evolve_model(t_end)
-        errs.append(float(np.linalg.norm(com() - ref["position"][-1])))
+        errs.append(float(np.linalg.norm(_centre(cluster) - ref["position"][-1])))
     assert errs[-1] < tol("rebound_ref.cluster_orbit_kpc")
     assert errs[0] / errs[1] > tol("rebound_ref.order2_ratio") and errs[1] / errs[2] > tol("rebound_ref.order2_ratio")
