@@ -2,15 +2,16 @@
 
 Written apart from the SPH code and the tree (it shares no code with either)
 so that a 3D run can be checked against something that is not itself. The
-scheme is the classical staggered-mesh one (von Neumann & Richtmyer 1950;
-Richtmyer & Morton 1967 sec. 12.10; Bowers & Wilson 1991 ch. 4):
+scheme is the classical staggered-mesh one (von Neumann & Richtmyer 1950,
+J. Appl. Phys. 21, 232, for the viscosity; Richtmyer & Morton 1967 for the
+Lagrangian mesh):
 
 * shells of fixed mass between interfaces ``r[0] = 0 < r[1] < ... < r[N]``;
   velocities live on the interfaces (nodes), density, specific internal
   energy and pressure in the zones between them;
 * node i carries half of each adjacent zone's mass (node 1 also the half of
   zone 0 that would sit on the fixed centre), and feels
-  ``a_i = -4 pi r_i^2 (P + q)_(i+1/2) - (P + q)_(i-1/2)) / m_i - G M_i / r_i^2``,
+  ``a_i = -4 pi r_i^2 ((P + q)_(i+1/2) - (P + q)_(i-1/2)) / m_i - G M_i / r_i^2``,
   with zero pressure beyond the outer surface (gas next to vacuum);
 * gravity is that of thin shells at the nodes: ``M_i`` is the mass of the nodes
   inside node i plus half its own, the exact field of that mass distribution,
