@@ -32,7 +32,8 @@ def star(n, integrator):
     gas = SPH(cfl=0.3)
     ic = polytrope(n)
     gas.particles.add_particles(ic)
-    f = FAST(TreeGravity(epsilon=0.05, theta=0.5), [gas], dt_max=1 / 8, integrator=integrator)
+    # step factor 0.4: gravity steps (C sqrt(eps / |a|)) above the hydro steps, so FAST's split is at work
+    f = FAST(TreeGravity(epsilon=0.05, theta=0.5), [gas], dt_max=1 / 8, step_factor=0.4, integrator=integrator)
     gas.levels  # noqa: B018  (starts the SPH code: densities and smoothing lengths of the IC)
     rho = gas.particles.raw("rho")
     gas.particles.u = ic.raw("u") * (rho / ic.raw("rho")) ** (2 / 3)  # P = K rho^(5/3) at the SPH density
@@ -54,22 +55,24 @@ def evolve(n, integrator, t_end):
         f.evolve(t)
         drift.append(half_mass_radius() / r0 - 1)
         vrms.append(float(np.sqrt(np.average(np.sum(gas.velocities**2, axis=1), weights=m))))
-    return np.array(drift), np.array(vrms), abs(f.energy()["total"] / e0 - 1)
+    split = f.counters.gravity_particle_steps / gas.counters.particle_steps  # gravity per hydro step
+    return np.array(drift), np.array(vrms), abs(f.energy()["total"] / e0 - 1), split
 
 
 @pytest.mark.parametrize("integrator", ["fast", "ind"])
 def test_polytrope_stays_in_equilibrium_for_five_dynamical_times(integrator):
-    drift, vrms, err = evolve(500, integrator, 5)
+    drift, vrms, err, split = evolve(500, integrator, 5)
     # v_vir = sqrt(GM / R) = 1: the motions stay at the particle-noise level
     assert np.abs(drift).max() < tol("stiff.polytrope_radius_500")
     assert vrms.max() < tol("stiff.polytrope_vrms_500")
-    assert err < tol("stiff.polytrope_energy")
+    assert err < tol(f"stiff.polytrope_energy_{integrator}")
+    assert split < 0.9 if integrator == "fast" else split > 1.0  # FAST evaluates gravity less often
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("integrator", ["fast", "ind"])
 def test_polytrope_at_4x_the_particles_stays_closer_to_equilibrium_for_twenty_dynamical_times(integrator):
-    drift, vrms, err = evolve(2000, integrator, 20)
+    drift, vrms, err, _ = evolve(2000, integrator, 20)
     assert np.abs(drift).max() < tol("stiff.polytrope_radius_2000")
     assert vrms.max() < tol("stiff.polytrope_vrms_2000")
-    assert err < tol("stiff.polytrope_energy")
+    assert err < tol(f"stiff.polytrope_energy_{integrator}")
