@@ -36,7 +36,7 @@ import numpy as np
 from .. import checks
 from .._native import _core
 from ..errors import ParameterError, ParticleError, StateError, TimeError
-from ..interface import HydroCode, Parameter, check_target_time, non_negative, non_negative_int, positive
+from ..interface import HydroCode, Parameter, Parameters, check_target_time, non_negative, non_negative_int, positive
 from ..particles import Particles, check_finite
 from ..registry import register
 from ..units import SPEED, TIME
@@ -45,6 +45,7 @@ from .cooling import Cooling
 from .eos import EOS_NAMES, IdealGas, Isothermal
 from .feedback import SupernovaFeedback
 from .kernels import DEFAULT_NEIGHBOURS, KERNELS, kernel_code
+from .sph_state import DERIVED, SAVED, check_saved
 
 __all__ = ["SPH", "SPHCounters"]
 
@@ -77,6 +78,35 @@ class SPHCounters:
 
     def as_dict(self) -> dict:
         return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+@dataclass
+class _Step:
+    """Particles ending their steps together at time ``t`` and what the phases of SPH._advance find for them."""
+
+    t: float
+    act: np.ndarray  # particle indices, in tree (Morton) order
+    slots: np.ndarray  # their tree slots
+    # density phase
+    H: np.ndarray | None = None
+    rho: np.ndarray | None = None
+    omega: np.ndarray | None = None
+    divv: np.ndarray | None = None
+    curl: np.ndarray | None = None
+    bal: np.ndarray | None = None
+    # force phase
+    acc: np.ndarray | None = None
+    dudt: np.ndarray | None = None
+    vsig: np.ndarray | None = None
+    # closing kick (u: after the source terms too) and sources
+    dt: np.ndarray | None = None
+    x: np.ndarray | None = None
+    v: np.ndarray | None = None
+    u: np.ndarray | None = None
+    radiated: float = 0.0  # energy cooling took
+    # new levels and the limiter
+    level: np.ndarray | None = None
+    maxlev: np.ndarray | None = None  # per tree slot: deepest level of an active particle whose kernel holds it
 
 
 def _check_box(v):
@@ -424,6 +454,41 @@ class SPH(HydroCode):
             fb.record(t_now, c, int(pr.raw("id")[c]))
 
     # ------------------------------------------------------------------ evolve
+    def adopt_timeline(self, origin: float, dt_max: float, max_level: int) -> None:
+        """From model_time on, step boundaries are origin + k * dt_max / 2**max_level (the coupler's timeline).
+
+        Before the state is built this sets parameters.timestep = dt_max and
+        parameters.max_level (origin must equal model_time; the start anchors
+        there). Once running, every particle must be synchronised at
+        model_time = origin: the grid is re-anchored there (tick 0 = origin),
+        each particle keeps its level (its step becomes dt_max / 2**level) and
+        starts a step at tick 0. Adopting the timeline the code already has,
+        at a model_time on its grid of whole dt_max, changes nothing, bit for bit.
+        """
+        self._check_running()
+        where = f"{self.name}.adopt_timeline"
+        if not (checks.is_real_number(origin) and float(origin) == self._t):
+            raise StateError(f"{where}: origin = {origin!r} is not model_time = {self._t}; a timeline is adopted "
+                             "from now on: pass origin = code.time (code units)")
+        # checked by the parameters' own declarations, before anything changes
+        staged = Parameters(self.name, self.declared_parameters, self.converter,
+                            {"timestep": dt_max, "max_level": max_level})
+        if not self._dirty:
+            mid = np.flatnonzero(self._t0 != self._T)
+            if mid.size:
+                raise StateError(f"{where}: particle {int(mid[0])} (and {mid.size - 1} more) is mid-step at "
+                                 f"t = {self._t}; adopt a timeline only where every particle is synchronised "
+                                 "(code.synchronised.all(), e.g. at a multiple of the longest step)")
+            deep = np.flatnonzero(self._level > staged.max_level)
+            if deep.size:
+                raise TimeError(f"{where}: particle {int(deep[0])} is on level {int(self._level[deep[0]])}, deeper than "
+                                f"max_level = {staged.max_level}; adopt max_level >= {int(self._level.max())}")
+        p = self.parameters
+        p.timestep, p.max_level = staged.timestep, staged.max_level
+        if not self._dirty:
+            self._tick = p.timestep / 2.0**p.max_level
+            self._reanchor(self._t)
+
     def evolve(self, t_end: float) -> None:
         self._check_running()
         t_end = check_target_time(self.name, t_end, self._t)
@@ -458,11 +523,7 @@ class SPH(HydroCode):
             # t_end is off this grid: every particle ends a (short) step at t_end and the
             # grid is re-anchored there, so all steps start aligned again.
             self._advance(None, np.arange(len(self._level)), t_float=float(t_end))
-            self._origin = float(t_end)
-            self._T = 0
-            self._t0[:] = 0
-            self._t0f[:] = self._origin
-            self._t1 = ts.level_ticks(self._level, self.parameters.max_level).astype(np.int64)
+            self._reanchor(float(t_end))
         self._apply_feedback()  # events due by an off-grid t_end
         self._t = float(t_end)
         self._publish()
@@ -515,6 +576,7 @@ class SPH(HydroCode):
         pr = self.particles
         self._validate(pr.raw("mass"), pr.raw("position"), pr.raw("velocity"), pr.raw("u"), pr.raw("h"))
         self._eos  # noqa: B018  (raises for an incomplete EOS choice)
+        # the saved state (sph_state.SAVED) at the start: every particle begins a step at tick 0
         self._tick = p.timestep / 2.0**p.max_level
         self._origin = self._t
         self._T = 0
@@ -535,28 +597,58 @@ class SPH(HydroCode):
         self._t0f = np.full(n, self._origin)
         self._t1 = np.zeros(n, dtype=np.int64)
         self._level = np.zeros(n, dtype=np.int64)
-        self._cap = np.full(n, -1, dtype=np.int64)  # limiter cap on the next level (-1: none)
+        self._cap = np.full(n, -1, dtype=np.int64)
         if len(self._ceiling) != n:
             self._ceiling = np.full(n, np.inf)
         if self._a_ext is not None and len(self._a_ext) != n:
             self._a_ext, self._t_ext = None, None
-        self._box = np.zeros(3) if p.box is None else np.asarray(p.box, dtype=np.float64).copy()
-        self._periodic = p.box is not None
-        for name in ("pos_s", "vel_s"):
-            setattr(self, "_" + name, np.empty((n, 3)))
-        for name in ("u_s", "H_s", "rho_s", "A_s", "c_s", "bal_s"):
-            setattr(self, "_" + name, np.empty(n))
         self._order = np.arange(n, dtype=np.int64)
-        self._tree = None
+        self._allocate_derived(n)
         self._build_tree(self._origin)
         self._advance(0, np.arange(n, dtype=np.int64), initial=True)
         self._dirty = False  # only now: a failed start leaves the code to start again
         self._publish()
 
+    def _allocate_derived(self, n: int):
+        """The derived one-per-code and per-particle fields (sph_state.DERIVED): box flags and predictor buffers."""
+        p = self.parameters
+        self._box = np.zeros(3) if p.box is None else np.asarray(p.box, dtype=np.float64).copy()
+        self._periodic = p.box is not None
+        for f in DERIVED:
+            if f.rows == "particle" and f.name not in ("slot", "mass_s"):  # those two: _index_tree
+                setattr(self, f.attr, np.empty((n, *f.shape), dtype=f.dtype))
+
     def _threads(self, work: int, serial_below: int) -> int:
         return 1 if work < serial_below else self.parameters.threads
 
+    # ------------------------------------------------------------------ checkpoints
+    # codes/io/checkpoint.py stores these members (restored in place) and exactly the declared saved state
+    checkpoint_members = ("converter", "parameters", "particles", "counters")
+
+    def checkpoint_state(self) -> dict:
+        """The saved state (codes/hydro/sph_state.py ``SAVED``) by field name; the live arrays, not copies."""
+        if self._dirty:
+            raise StateError(f"{self.name}: no integrator state to checkpoint yet (before the first evolve or "
+                             "after add_particles); evolve the code first (evolve(code.time) builds it)")
+        return {f.name: getattr(self, f.attr) for f in SAVED}
+
+    def check_checkpoint_state(self, values: dict) -> None:
+        """Raise SnapshotError unless ``values`` fits the declared saved state (names, dtypes, shapes)."""
+        check_saved(self.name, values)
+
+    def restore_checkpoint_state(self, values: dict) -> None:
+        """Continue from ``values`` (a checkpoint_state): the derived state is rebuilt from them."""
+        self.check_checkpoint_state(values)
+        for f in SAVED:
+            setattr(self, f.attr, values[f.name])
+        self._allocate_derived(len(self._order))
+        self._index_tree()
+        self._dirty = False
+        self._predict(self._origin + self._T * self._tick)
+
+    # ------------------------------------------------------------------ kernels (one call site each)
     def _predict(self, t: float):
+        """Drift and predict every particle to t into the tree-ordered buffers (*_s)."""
         c = self.counters
         t0 = _time.perf_counter()
         eos = self._eos
@@ -579,27 +671,36 @@ class SPH(HydroCode):
         pos = np.empty_like(self._pos_s)
         pos[self._order] = self._pos_s
         tr = _core.octree_build(pos, LEAF_SIZE, self._threads(len(pos), SERIAL_BELOW_N))
-        n_nodes = len(tr["begin"])
-        self._tree = tr
         self._order = np.ascontiguousarray(tr["order"], dtype=np.int64)
+        self._tree_begin, self._tree_end, self._tree_next = tr["begin"], tr["end"], tr["next"]
+        self._index_tree()
+        self._since_build = 0
+        self.counters.tree_builds += 1
+        self.counters.seconds_tree += _time.perf_counter() - t0
+        self._predict(t)
+
+    def _index_tree(self):
+        """The derived tree fields: slots (inverse order), masses in tree order, node buffers."""
+        n_nodes = len(self._tree_begin)
         self._slot = np.empty_like(self._order)
         self._slot[self._order] = np.arange(len(self._order), dtype=np.int64)
         self._mass_s = self._mass[self._order]
         self._lo = np.empty((n_nodes, 3))
         self._hi = np.empty((n_nodes, 3))
         self._hmax = np.empty(n_nodes)
-        self._since_build = 0
-        self.counters.tree_builds += 1
-        self.counters.seconds_tree += _time.perf_counter() - t0
-        self._predict(t)
 
     def _refresh_bounds(self):
         t0 = _time.perf_counter()
-        tr = self._tree
-        _core.octree_bounds(tr["begin"], tr["end"], tr["next"], self._pos_s, self._lo, self._hi,
+        _core.octree_bounds(self._tree_begin, self._tree_end, self._tree_next, self._pos_s, self._lo, self._hi,
                             self._threads(len(self._order), SERIAL_BELOW_N))
         self.counters.tree_refreshes += 1
         self.counters.seconds_tree += _time.perf_counter() - t0
+
+    def _scatter(self, slots, levels, mark, threads: int) -> None:
+        """mark[s] = max level of the ``slots`` whose kernels (r < H) hold tree slot s (-1 if none)."""
+        self.counters.interactions += _core.sph_limiter_scatter(
+            self._periodic, self._box, threads, self._tree_begin, self._tree_end, self._tree_next, self._lo,
+            self._hi, slots, levels, self._pos_s, self._H_s, mark)
 
     def _check_levels(self, k, idx, t=None):
         L = self.parameters.max_level
@@ -617,12 +718,8 @@ class SPH(HydroCode):
         """Particles inside the kernels (r < H) of ``idx`` at model_time (idx included)."""
         self._predict(self._origin + self._T * self._tick)
         self._refresh_bounds()
-        tr = self._tree
         mark = np.full(len(self._order), -1, dtype=np.int64)
-        slots = np.ascontiguousarray(self._slot[idx])
-        self.counters.interactions += _core.sph_limiter_scatter(
-            self._periodic, self._box, 1, tr["begin"], tr["end"], tr["next"], self._lo, self._hi, slots,
-            np.zeros(len(idx), dtype=np.int64), self._pos_s, self._H_s, mark)
+        self._scatter(np.ascontiguousarray(self._slot[idx]), np.zeros(len(idx), dtype=np.int64), mark, 1)
         return self._order[np.flatnonzero(mark >= 0)]
 
     def _wake(self, idx, k_cap):
@@ -638,23 +735,46 @@ class SPH(HydroCode):
         self._level[idx] = k_cap  # its step start is aligned to the longer old level, so to this one too
         self._t1[idx] = np.minimum(self._t1[idx], ts.wake_tick(self._T, k_cap, L))
 
+    def _reanchor(self, origin: float):
+        """Tick 0 at ``origin`` (model_time): every particle, synchronised there, starts a step of its level."""
+        self._origin = origin
+        self._T = 0
+        self._t0[:] = 0
+        self._t0f[:] = origin
+        self._t1 = ts.level_ticks(self._level, self.parameters.max_level).astype(np.int64)
+
+    # ------------------------------------------------------------------ one block step, in phases
     def _advance(self, T_now, act, *, initial: bool = False, t_float: float | None = None):
         """End the steps of ``act`` at tick T_now (or at float time t_float when off the grid).
 
-        KDK closing half: new density and forces at the end with every other
-        particle predicted; then new levels, the limiter, and the commit of
-        the new state. Nothing of the particles' state changes before all
-        checks have passed.
+        KDK closing half: everybody predicted to the end, density and forces of
+        ``act`` there, the closing kick, source terms, new levels and the
+        limiter, then the commit. Nothing of the particles' state changes
+        before all checks have passed.
         """
-        p = self.parameters
-        c = self.counters
-        L = p.max_level
-        n = len(self._level)
         t_now = self._origin + T_now * self._tick if t_float is None else t_float
+        self._predict_all(t_now, len(act))
+        act = act[np.argsort(self._slot[act], kind="stable")]  # Morton order: the C++ loops walk per group
+        st = _Step(t_now, act, np.ascontiguousarray(self._slot[act]))
+        self._density(st)
+        self._force(st)
+        self._closing_kick(st)
+        self._sources(st)
+        self._new_levels(st, None if (initial or t_float is not None) else T_now)
+        if self.parameters.limiter:
+            self._limiter(st)
+        self._commit_step(st, T_now if t_float is None else None)
+        if not initial:
+            self.counters.steps += 1
+            self.counters.particle_steps += len(act)
+
+    def _predict_all(self, t_now: float, n_active: int):
+        """Phase 1: every particle predicted to t_now (tree rebuilt when due), node boxes refreshed."""
+        n = len(self._level)
         # Rebuild the tree (Morton order drifts as particles move) once per ~N particle
         # steps, preferably on a big step whose cost hides it; small steps only
         # refresh the node boxes, O(N) but cheap.
-        big = len(act) >= n // 4
+        big = n_active >= n // 4
         if (big and self._since_build >= n // 2) or self._since_build >= 2 * n:
             self._build_tree(t_now)
         else:
@@ -665,144 +785,160 @@ class SPH(HydroCode):
             o = self._order
             self._vel_s += self._a_ext[o] * (t_now - self._t_ext[o])[:, None]
         self._refresh_bounds()
-        tr = self._tree
-        act = act[np.argsort(self._slot[act], kind="stable")]  # Morton order: the C++ loops walk per group
-        slots = np.ascontiguousarray(self._slot[act])
-        m = len(act)
-        th = self._threads(m, SERIAL_BELOW_ACTIVE)
 
-        # density (h iteration) for the active particles
+    def _density(self, st: _Step):
+        """Phase 2: H, rho, Omega, div v, |curl v| of the active particles (SH02 eqs. 6, 8), their pressure terms."""
+        p, c = self.parameters, self.counters
+        m = len(st.act)
         t0 = _time.perf_counter()
-        H = np.ascontiguousarray(self._H_s[slots])
+        H = np.ascontiguousarray(self._H_s[st.slots])
         rho, omega, divv, curl = (np.empty(m) for _ in range(4))
         n_in = np.empty(m, dtype=np.int64)
         status = np.empty(m, dtype=np.int32)
         c.interactions += _core.sph_density(
             kernel_code(p.kernel), self._n_ngb, float(p.h_tolerance), 100, int(p.max_neighbours), self._periodic,
-            self._box, th, tr["begin"], tr["end"], tr["next"], self._lo, self._hi, slots, self._pos_s,
-            self._vel_s, self._mass_s, H, rho, omega, divv, curl, n_in, status)
+            self._box, self._threads(m, SERIAL_BELOW_ACTIVE), self._tree_begin, self._tree_end, self._tree_next,
+            self._lo, self._hi, st.slots, self._pos_s, self._vel_s, self._mass_s, H, rho, omega, divv, curl, n_in,
+            status)
         c.density_evaluations += m
         c.seconds_density += _time.perf_counter() - t0
         if status.any():
-            self._density_failure(act, status, n_in, H, t_now)
-
-        # pressure terms of the active particles at their new density
+            self._density_failure(st.act, status, n_in, H, st.t)
+        # pressure terms A = P / (Omega rho^2) (Price 2012 eq. 39) and the Balsara (1995) factor at the new density
         eos = self._eos
-        u = self._u_s[slots]
+        u = self._u_s[st.slots]
         cs = eos.sound_speed(u)
         if p.balsara:
             adiv = np.abs(divv)
             bal = adiv / (adiv + curl + 1e-4 * cs / (0.5 * H) + 1e-300)
         else:
             bal = np.ones(m)
-        self._H_s[slots] = H
-        self._rho_s[slots] = rho
-        self._A_s[slots] = eos.pressure(rho, u) / (omega * rho * rho)
-        self._c_s[slots] = cs
-        self._bal_s[slots] = bal
+        self._H_s[st.slots] = H
+        self._rho_s[st.slots] = rho
+        self._A_s[st.slots] = eos.pressure(rho, u) / (omega * rho * rho)
+        self._c_s[st.slots] = cs
+        self._bal_s[st.slots] = bal
         t0 = _time.perf_counter()
-        _core.sph_node_hmax(tr["begin"], tr["end"], tr["next"], self._H_s, self._hmax, self._threads(n, SERIAL_BELOW_N))
+        _core.sph_node_hmax(self._tree_begin, self._tree_end, self._tree_next, self._H_s, self._hmax,
+                            self._threads(len(self._level), SERIAL_BELOW_N))
         c.seconds_tree += _time.perf_counter() - t0
+        st.H, st.rho, st.omega, st.divv, st.curl, st.bal = H, rho, omega, divv, curl, bal
 
-        # forces
+    def _force(self, st: _Step):
+        """Phase 3: accelerations, du/dt and v_sig of the active particles (Price 2012 eqs. 39-40, Springel 2005 eq. 14)."""
+        p, c = self.parameters, self.counters
+        m = len(st.act)
         t0 = _time.perf_counter()
         acc = np.empty((m, 3))
         dudt, vsig = np.empty(m), np.empty(m)
         c.interactions += _core.sph_force(
-            kernel_code(p.kernel), float(p.alpha), self._periodic, self._box, th, tr["begin"], tr["end"],
-            tr["next"], self._lo, self._hi, self._hmax, slots, self._pos_s, self._vel_s, self._mass_s, self._H_s,
-            self._rho_s, self._A_s, self._c_s, self._bal_s, acc, dudt, vsig)
+            kernel_code(p.kernel), float(p.alpha), self._periodic, self._box, self._threads(m, SERIAL_BELOW_ACTIVE),
+            self._tree_begin, self._tree_end, self._tree_next, self._lo, self._hi, self._hmax, st.slots, self._pos_s,
+            self._vel_s, self._mass_s, self._H_s, self._rho_s, self._A_s, self._c_s, self._bal_s, acc, dudt, vsig)
         c.force_evaluations += m
         c.seconds_force += _time.perf_counter() - t0
-        if not eos.evolves_u:
+        if not self._eos.evolves_u:
             dudt[:] = 0.0
+        st.acc, st.dudt, st.vsig = acc, dudt, vsig
 
-        # closing kick (KDK: v = v0 + dt/2 (a_old + a_new)); positions are the predicted ones
-        dt = t_now - self._t0f[act]
-        v_new = self._v0[act] + 0.5 * dt[:, None] * (self._a[act] + acc)
-        u_new = self._u0[act] + 0.5 * dt * (self._dudt[act] + dudt)
-        x_new = self._pos_s[slots]
-        ok = np.isfinite(acc).all(axis=1) & np.isfinite(v_new).all(axis=1) & np.isfinite(u_new) & (u_new >= 0)
+    def _closing_kick(self, st: _Step):
+        """Phase 4: KDK closing half kick v = v0 + dt/2 (a_old + a_new), likewise u; positions are the predicted ones."""
+        act = st.act
+        st.dt = st.t - self._t0f[act]
+        st.v = self._v0[act] + 0.5 * st.dt[:, None] * (self._a[act] + st.acc)
+        st.u = self._u0[act] + 0.5 * st.dt * (self._dudt[act] + st.dudt)
+        st.x = self._pos_s[st.slots]
+        ok = np.isfinite(st.acc).all(axis=1) & np.isfinite(st.v).all(axis=1) & np.isfinite(st.u) & (st.u >= 0)
         if not ok.all():
             j = int(np.flatnonzero(~ok)[0])
             raise ParticleError(
-                f"{self.name}: particle {int(act[j])} went bad at t = {t_now}: u = {u_new[j]}, a = {acc[j]}, "
-                f"step {dt[j]}; lower parameters.cfl (now {p.cfl}) or check the initial conditions"
+                f"{self.name}: particle {int(act[j])} went bad at t = {st.t}: u = {st.u[j]}, a = {st.acc[j]}, "
+                f"step {st.dt[j]}; lower parameters.cfl (now {self.parameters.cfl}) or check the initial conditions"
             )
-        if p.cooling is not None:
-            # Radiative cooling over this particle's step at its new density, operator split
-            # after the closing kick as in GADGET; exact for any step (Townsend 2009 eqs. 24-26),
-            # so there is no cooling time-step criterion. dt = 0 (start, prompt response) is a no-op.
-            t0 = _time.perf_counter()
-            u_cool = p.cooling(u_new, rho, dt)
-            radiated = float(np.dot(self._mass[act], u_new - u_cool))
-            c.seconds_cooling += _time.perf_counter() - t0
-        else:
-            u_cool, radiated = u_new, 0.0
 
-        # new levels: CFL, ceiling, limiter cap; shrink freely, grow one level on aligned ticks
+    def _sources(self, st: _Step):
+        """Phase 5: radiative cooling over each step at its new density (u after the kick -> st.u)."""
+        cooling = self.parameters.cooling
+        if cooling is None:
+            return
+        # operator split after the closing kick as in GADGET; exact for any step (Townsend 2009
+        # eqs. 24-26), so there is no cooling time-step criterion. dt = 0 (start, prompt response) is a no-op.
+        t0 = _time.perf_counter()
+        u_cool = cooling(st.u, st.rho, st.dt)
+        st.radiated = float(np.dot(self._mass[st.act], st.u - u_cool))
+        st.u = u_cool
+        self.counters.seconds_cooling += _time.perf_counter() - t0
+
+    def _new_levels(self, st: _Step, T_now):
+        """Phase 6: CFL, energy, ceiling and limiter floors; shrink freely, grow one level on aligned ticks.
+
+        ``T_now`` None: a start or an off-grid end, where the wanted level is taken as it is.
+        """
+        p = self.parameters
         with np.errstate(divide="ignore", invalid="ignore"):
-            dt_want = np.minimum(p.cfl * H / vsig, self._ceiling[act])
+            dt_want = np.minimum(p.cfl * st.H / st.vsig, self._ceiling[st.act])
             # with u after cooling: the predicted u0 + dudt (t - t0) stays >= (1 - energy_factor) u0
-            falling = dudt < 0
-            dt_want[falling] = np.minimum(dt_want[falling], p.energy_factor * u_cool[falling] / -dudt[falling])
+            falling = st.dudt < 0
+            dt_want[falling] = np.minimum(dt_want[falling], p.energy_factor * st.u[falling] / -st.dudt[falling])
         k_want = ts.level_for(dt_want, p.timestep)
         if p.limiter:
-            k_want = np.maximum(k_want, self._cap[act])
-        if initial or t_float is not None:
+            k_want = np.maximum(k_want, self._cap[st.act])
+        if T_now is None:
             k_new = k_want
         else:
-            k_new = ts.next_level(self._level[act], k_want, T_now, L)
-            k_new = np.maximum(k_new, ts.aligned_level(T_now, L))
-        self._check_levels(k_new, act, t_now)
-        maxlev = None
-        if p.limiter:
-            t0 = _time.perf_counter()
-            # only a target more than limiter_levels below the longest step anywhere can
-            # wake a neighbour: the others skip the walk (a uniform full step skips all)
-            longest = min(int(self._level.min()), int(k_new.min()))
-            lim = np.flatnonzero(k_new - p.limiter_levels > longest)
-            if lim.size:
-                maxlev = np.full(n, -1, dtype=np.int64)
-                c.interactions += _core.sph_limiter_scatter(
-                    self._periodic, self._box, self._threads(lim.size, SERIAL_BELOW_ACTIVE), tr["begin"], tr["end"],
-                    tr["next"], self._lo, self._hi, np.ascontiguousarray(slots[lim]),
-                    np.ascontiguousarray(k_new[lim]), self._pos_s, self._H_s, maxlev)
-                k_new = np.maximum(k_new, maxlev[slots] - p.limiter_levels)
-            self._check_levels(k_new, act, t_now)
-            c.seconds_limiter += _time.perf_counter() - t0
+            k_new = ts.next_level(self._level[st.act], k_want, T_now, p.max_level)
+            k_new = np.maximum(k_new, ts.aligned_level(T_now, p.max_level))
+        st.level = self._check_levels(k_new, st.act, st.t)
 
-        # commit
-        self._x0[act] = x_new
-        self._v0[act] = v_new
-        self._u0[act] = u_cool
-        self.radiated_energy += radiated
-        self._a[act] = acc
-        self._dudt[act] = dudt
-        self._H0[act] = H
-        self._rho0[act] = rho
-        self._omega[act] = omega
-        self._divv[act] = divv
-        self._curl[act] = curl
-        self._bal[act] = bal
-        self._vsig[act] = vsig
-        self._t0f[act] = t_now
+    def _limiter(self, st: _Step):
+        """Phase 7, Saitoh & Makino (2009): no neighbour keeps a step more than limiter_levels levels longer.
+
+        Active particles take the floor from their neighbours; st.maxlev marks the inactive ones to wake.
+        """
+        p = self.parameters
+        t0 = _time.perf_counter()
+        # only a target more than limiter_levels below the longest step anywhere can
+        # wake a neighbour: the others skip the walk (a uniform full step skips all)
+        longest = min(int(self._level.min()), int(st.level.min()))
+        lim = np.flatnonzero(st.level - p.limiter_levels > longest)
+        if lim.size:
+            st.maxlev = np.full(len(self._level), -1, dtype=np.int64)
+            self._scatter(np.ascontiguousarray(st.slots[lim]), np.ascontiguousarray(st.level[lim]), st.maxlev,
+                          self._threads(lim.size, SERIAL_BELOW_ACTIVE))
+            st.level = np.maximum(st.level, st.maxlev[st.slots] - p.limiter_levels)
+        self._check_levels(st.level, st.act, st.t)
+        self.counters.seconds_limiter += _time.perf_counter() - t0
+
+    def _commit_step(self, st: _Step, T_now):
+        """Phase 8: the new state of the active particles; their new steps start at T_now (None: off the grid)."""
+        act = st.act
+        self._x0[act] = st.x
+        self._v0[act] = st.v
+        self._u0[act] = st.u
+        self.radiated_energy += st.radiated
+        self._a[act] = st.acc
+        self._dudt[act] = st.dudt
+        self._H0[act] = st.H
+        self._rho0[act] = st.rho
+        self._omega[act] = st.omega
+        self._divv[act] = st.divv
+        self._curl[act] = st.curl
+        self._bal[act] = st.bal
+        self._vsig[act] = st.vsig
+        self._t0f[act] = st.t
         self._cap[act] = -1
-        self._level[act] = k_new
-        if t_float is None:
-            self._t0[act] = T_now
-            self._t1[act] = T_now + ts.level_ticks(k_new, L)
-        if maxlev is not None and t_float is None:
+        self._level[act] = st.level
+        self._since_build += len(act)
+        if T_now is None:
+            return
+        self._t0[act] = T_now
+        self._t1[act] = T_now + ts.level_ticks(st.level, self.parameters.max_level)
+        if st.maxlev is not None:
             # Saitoh & Makino: wake inactive neighbours whose step is > 4x the active particle's
-            hit = np.flatnonzero(maxlev >= 0)
+            hit = np.flatnonzero(st.maxlev >= 0)
             j = self._order[hit]
             inactive = self._t0[j] != T_now
-            j = j[inactive]
-            self._wake(j, maxlev[hit][inactive] - p.limiter_levels)
-        self._since_build += m
-        if not initial:
-            c.steps += 1
-            c.particle_steps += m
+            self._wake(j[inactive], st.maxlev[hit][inactive] - self.parameters.limiter_levels)
 
     def _density_failure(self, act, status, n_in, H, t):
         j = int(np.flatnonzero(status)[0])

@@ -45,7 +45,7 @@ import h5py
 import numpy as np
 from numpy.lib.array_utils import byte_bounds
 
-from ..errors import SnapshotError
+from ..errors import SnapshotError, StateError
 from ..interface import Code, Parameters, System
 from ..particles import Particles, _next_key
 from ..units import NBodyUnits
@@ -55,7 +55,7 @@ from .gadget_hdf5 import _code_version
 __all__ = ["LAYOUT_VERSION", "Checkpoint", "read_checkpoint", "restore", "write_checkpoint"]
 
 FORMAT = "fastbridge-checkpoint"
-LAYOUT_VERSION = 1
+LAYOUT_VERSION = 2  # 2: SPH saves its declared state (codes/hydro/sph_state.py), not its attributes
 _OWN_PACKAGES = ("codes", "bridge")
 # Attributes of these classes that are references wired by their constructors
 # (owner, declarations, back references to the code), not state.
@@ -196,6 +196,15 @@ class _Capture:
         if isinstance(value, np.random.Generator):
             return _Gen(type(value.bit_generator).__name__, value.bit_generator.state)
         cls = type(value)
+        if _own_class(cls) and hasattr(cls, "checkpoint_state"):
+            # a code that declares its state (SPH: codes/hydro/sph_state.py): its members and exactly that state
+            items = {k: self.node(getattr(value, k), f"{path}/{k}") for k in value.checkpoint_members}
+            try:
+                state = value.checkpoint_state()
+            except StateError as exc:
+                raise SnapshotError(f"{self.where}: {path}: {exc}") from None
+            items["state"] = _Map({k: self.node(v, f"{path}/state/{k}") for k, v in state.items()})
+            return _Obj(cls, items)
         if _own_class(cls) and hasattr(value, "__dict__"):
             skip = next((v for c, v in _WIRED.items() if isinstance(value, c)), ())
             items = {}
@@ -641,6 +650,8 @@ class _Apply:
         if structural and not same:
             raise self.mismatch(path, f"a {cls.__qualname__} in the checkpoint, "
                                 f"{'nothing' if current is None else 'a ' + type(current).__qualname__} rebuilt")
+        if same and hasattr(cls, "checkpoint_state"):
+            return self._declared(node, current, path)
         if same:
             skip = next((v for c, v in _WIRED.items() if isinstance(current, c)), ())
             lacking = sorted(set(vars(current)) - set(node.items) - set(skip))
@@ -659,3 +670,26 @@ class _Apply:
         if not self.dry:
             vars(obj).update(items)  # __dict__ directly: no validating __setattr__, no change listeners
         return obj
+
+    def _declared(self, node: _Obj, current, path: str):
+        """A code that declares its state: its members restored in place, then the state checked and handed to it."""
+        names = (*current.checkpoint_members, "state")
+        state = node.items.get("state")
+        if set(node.items) != set(names) or not isinstance(state, _Map):
+            raise self.mismatch(path, f"{sorted(node.items)} in the checkpoint, {sorted(names)} declared by the "
+                                f"rebuilt {type(current).__qualname__}")
+        bad = [k for k, v in state.items.items() if not isinstance(v, (_Array, _Scalar))]
+        if bad:
+            raise self.mismatch(f"{path}/state/{bad[0]}", "not an array or a scalar (corrupt file)")
+        self.done[path] = current
+        members = {k: self.value(node.items[k], getattr(current, k), f"{path}/{k}") for k in current.checkpoint_members}
+        values = {k: self.value(v, None, f"{path}/state/{k}") for k, v in state.items.items()}
+        if self.dry:
+            try:
+                current.check_checkpoint_state({k: v.value for k, v in state.items.items()})
+            except SnapshotError as exc:
+                raise self.mismatch(f"{path}/state", str(exc)) from None
+            return current
+        vars(current).update(members)
+        current.restore_checkpoint_state(values)
+        return current

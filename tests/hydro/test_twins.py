@@ -5,7 +5,6 @@ import pytest
 from helpers import tol
 
 from codes import Particles
-from codes._native import _core
 from codes.hydro import SPH, density_numpy, force_numpy, limiter_numpy
 from codes.ic import smoothing_guess
 
@@ -58,9 +57,7 @@ def test_limiter_scatter_matches_brute_force(rng):
     targets = rng.choice(n, 30, replace=False)
     levels = rng.integers(0, 8, 30)
     mark = np.full(n, -1, dtype=np.int64)
-    tr = code._tree
-    _core.sph_limiter_scatter(True, code._box, 2, tr["begin"], tr["end"], tr["next"], code._lo, code._hi,
-                              np.ascontiguousarray(code._slot[targets]), levels, code._pos_s, code._H_s, mark)
+    code._scatter(np.ascontiguousarray(code._slot[targets]), levels, mark, 2)
     got = np.empty(n, dtype=np.int64)
     got[code._order] = mark
     want = limiter_numpy(code._x0, code._H0, targets, levels, np.ones(3))

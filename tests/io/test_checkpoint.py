@@ -140,33 +140,39 @@ def test_classic_bridge_restart_is_bit_identical(tmp_path):
 
 
 def test_new_attributes_ledgers_and_generators_are_captured(tmp_path):
-    """A ledger and a Generator (e.g. feedback's) on a code need no change to the checkpoint code."""
-    def built():
-        system, gas, _ = scene.build("explosion", 300, "fast")
-        gas.parameters.feedback = SupernovaFeedback(rate=4.0, energy_per_event=1e-3, seed=7)
-        gas.events = []
-        return system, gas
+    """A reflected code's new attribute, SPH's declared ledger and a parameter's Generator need no checkpoint change.
 
-    system, gas = built()
+    SPH saves its declared state only (codes/hydro/sph_state.py): an attribute
+    set on it from outside is not part of a checkpoint.
+    """
+    def built():
+        system, gas, gravity = scene.build("explosion", 300, "fast")
+        gas.parameters.feedback = SupernovaFeedback(rate=4.0, energy_per_event=1e-3, seed=7)
+        gravity.events = []
+        return system, gas, gravity
+
+    system, gas, gravity = built()
     system.evolve(0.25)
     gas.radiated_energy = 0.125
+    gas.scratch = [1.0]
     # plain data (one JSON dataset) keeps types and bits; a container held twice stays one object
     events = [(0.1, 3, True, None, "sn", float("inf"), -0.0, 2**70), {"r": [1 / 3]}]
-    gas.events.extend(events)
+    gravity.events.extend(events)
     shared = [1.0]
-    gas.twice = [shared, shared]
-    gas.inner = [[2.0]]
-    gas.again = gas.inner[0]  # met after the list that holds it
+    gravity.twice = [shared, shared]
+    gravity.inner = [[2.0]]
+    gravity.again = gravity.inner[0]  # met after the list that holds it
     gen = gas.parameters.feedback._rng
     gen.random(5)
     write_checkpoint(tmp_path / "g.h5", system)
     expected = gen.random(3)
-    again, gas2 = built()
-    held, held_events = gas2.parameters.feedback._rng, gas2.events
+    again, gas2, gravity2 = built()
+    held, held_events = gas2.parameters.feedback._rng, gravity2.events
     restore(again, tmp_path / "g.h5")
-    assert gas2.radiated_energy == 0.125
-    assert gas2.events is held_events and gas2.events == events and type(gas2.events[0]) is tuple and str(gas2.events[0][6]) == "-0.0"
-    assert gas2.twice[0] is gas2.twice[1] and gas2.again is gas2.inner[0]
+    assert gas2.radiated_energy == 0.125 and not hasattr(gas2, "scratch")
+    assert gravity2.events is held_events and gravity2.events == events and type(gravity2.events[0]) is tuple
+    assert str(gravity2.events[0][6]) == "-0.0"
+    assert gravity2.twice[0] is gravity2.twice[1] and gravity2.again is gravity2.inner[0]
     assert gas2.parameters.feedback._rng is held  # restored in place: whoever holds the Generator sees it
     assert np.array_equal(held.random(3), expected)
 
@@ -331,15 +337,15 @@ def test_truncated_file_is_refused(half, tmp_path):
 
 def test_changed_bytes_fail_the_checksum(half):
     with h5py.File(half, "r+") as f:
-        f["state/systems/0/_u0"][3] += 1.0
+        f["state/systems/0/state/u0"][3] += 1.0
     with pytest.raises(SnapshotError, match="checksum"):
         read_checkpoint(half)
 
 
 def test_other_layout_version_is_refused(half):
     with h5py.File(half, "r+") as f:
-        f.attrs["layout_version"] = 2
-    with pytest.raises(SnapshotError, match="half.h5.*layout version 2.*reads layout version 1"):
+        f.attrs["layout_version"] = 1
+    with pytest.raises(SnapshotError, match="half.h5.*layout version 1.*reads layout version 2"):
         read_checkpoint(half)
 
 
