@@ -34,13 +34,14 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from .. import checks
+from .. import timeline as ts
 from .._native import _core
 from ..errors import ParameterError, ParticleError, StateError, TimeError
-from ..interface import HydroCode, Parameter, Parameters, check_target_time, non_negative, non_negative_int, positive
+from ..interface import (BlockStepHydro, Parameter, Parameters, check_target_time, non_negative, non_negative_int,
+                         positive)
 from ..particles import Particles, check_finite
 from ..registry import register
 from ..units import SPEED, TIME
-from . import timestep as ts
 from .cooling import Cooling
 from .eos import EOS_NAMES, IdealGas, Isothermal
 from .feedback import SupernovaFeedback
@@ -140,7 +141,7 @@ def _int_range(lo, hi):
 
 
 @register
-class SPH(HydroCode):
+class SPH(BlockStepHydro):
     """Smoothed particle hydrodynamics with individual block time steps (see module doc)."""
 
     name = "sph"
@@ -462,8 +463,8 @@ class SPH(HydroCode):
         there). Once running, every particle must be synchronised at
         model_time = origin: the grid is re-anchored there (tick 0 = origin),
         each particle keeps its level (its step becomes dt_max / 2**level) and
-        starts a step at tick 0. Adopting the timeline the code already has,
-        at a model_time on its grid of whole dt_max, changes nothing, bit for bit.
+        starts a step at tick 0. Adopting the timeline the code already has
+        changes nothing, bit for bit (the grid stays where it is).
         """
         self._check_running()
         where = f"{self.name}.adopt_timeline"
@@ -484,6 +485,9 @@ class SPH(HydroCode):
                 raise TimeError(f"{where}: particle {int(deep[0])} is on level {int(self._level[deep[0]])}, deeper than "
                                 f"max_level = {staged.max_level}; adopt max_level >= {int(self._level.max())}")
         p = self.parameters
+        if not self._dirty and (staged.timestep, staged.max_level) == (p.timestep, p.max_level) \
+                and self._origin + self._T * self._tick == self._t:
+            return  # the ladder the code has, through model_time: re-anchoring would only move the alignment ticks
         p.timestep, p.max_level = staged.timestep, staged.max_level
         if not self._dirty:
             self._tick = p.timestep / 2.0**p.max_level

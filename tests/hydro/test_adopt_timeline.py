@@ -47,7 +47,6 @@ def test_adopting_the_same_timeline_at_a_synchronised_time_changes_no_bit():
     code.evolve(0.25)
     assert code.synchronised.all() and len(np.unique(code.levels)) >= 2
     code.adopt_timeline(0.25, DT, 30)
-    assert code._origin == 0.25 and code._T == 0
     code.evolve(0.5)
     assert_same(code, ref)
 
