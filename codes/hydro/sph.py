@@ -482,8 +482,9 @@ class SPH(BlockStepHydro):
                                  "(code.synchronised.all(), e.g. at a multiple of the longest step)")
             deep = np.flatnonzero(self._level > staged.max_level)
             if deep.size:
-                raise TimeError(f"{where}: particle {int(deep[0])} is on level {int(self._level[deep[0]])}, deeper than "
-                                f"max_level = {staged.max_level}; adopt max_level >= {int(self._level.max())}")
+                i = int(deep[0])
+                raise TimeError(f"{where}: particle {i} is on level {int(self._level[i])}, deeper than max_level = "
+                                f"{staged.max_level}; adopt max_level >= {int(self._level.max())}")
         p = self.parameters
         if not self._dirty and (staged.timestep, staged.max_level) == (p.timestep, p.max_level) \
                 and self._origin + self._T * self._tick == self._t:
@@ -829,7 +830,7 @@ class SPH(BlockStepHydro):
         st.H, st.rho, st.omega, st.divv, st.curl, st.bal = H, rho, omega, divv, curl, bal
 
     def _force(self, st: _Step):
-        """Phase 3: accelerations, du/dt and v_sig of the active particles (Price 2012 eqs. 39-40, Springel 2005 eq. 14)."""
+        """Phase 3: a, du/dt and v_sig of the active particles (Price 2012 eqs. 39-40; Springel 2005 eq. 14)."""
         p, c = self.parameters, self.counters
         m = len(st.act)
         t0 = _time.perf_counter()
@@ -846,7 +847,7 @@ class SPH(BlockStepHydro):
         st.acc, st.dudt, st.vsig = acc, dudt, vsig
 
     def _closing_kick(self, st: _Step):
-        """Phase 4: KDK closing half kick v = v0 + dt/2 (a_old + a_new), likewise u; positions are the predicted ones."""
+        """Phase 4: the KDK closing half kick v = v0 + dt/2 (a_old + a_new), likewise u; x is the predicted one."""
         act = st.act
         st.dt = st.t - self._t0f[act]
         st.v = self._v0[act] + 0.5 * st.dt[:, None] * (self._a[act] + st.acc)

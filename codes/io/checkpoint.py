@@ -20,6 +20,12 @@ What the walk takes:
 * numpy Generators (``bit_generator.state``), and converters
   (:class:`~codes.units.NBodyUnits`, checked against the rebuilt scene's).
 
+A class that declares its state (SPH: ``checkpoint_members``,
+``checkpoint_state``, ``check_checkpoint_state``, ``restore_checkpoint_state``;
+codes/hydro/sph_state.py) is not walked by reflection: its members are walked
+and its declared saved state is stored as the group ``state``; restoring, the
+dry pass has the code check that state and the write pass hands it over.
+
 Anything else (an opaque handle such as a ``rebound.Simulation``, a
 function) is refused before any file is touched, naming where it sits.
 

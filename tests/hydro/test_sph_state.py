@@ -5,6 +5,7 @@ bit for bit on the same machine and thread count.
 """
 
 import json
+from pathlib import Path
 
 import h5py
 import numpy as np
@@ -120,3 +121,11 @@ def test_saved_state_of_another_layout_is_refused_naming_the_field():
     with pytest.raises(SnapshotError):
         code.restore_checkpoint_state({**good, "level": good["level"].astype(np.int32)})
     assert all(getattr(code, f.attr) is before[f.name] for f in SAVED)  # nothing replaced
+
+
+def test_docs_table_lists_every_declared_field_with_its_kind():
+    text = (Path(__file__).resolve().parents[2] / "docs" / "sph.md").read_text(encoding="utf-8")
+    section = text.split("## State (`codes/hydro/sph_state.py`)")[1].split("\n## ")[0]
+    rows = [line.split("|")[1:-1] for line in section.splitlines() if line.startswith("| `")]
+    listed = [(cells[0].strip().strip("`"), cells[1].strip(), cells[2].strip().split()[0]) for cells in rows]
+    assert listed == [(f.name, f.kind, f.rows) for f in STATE]
