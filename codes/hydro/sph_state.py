@@ -1,9 +1,10 @@
 """The declared state of the SPH code (codes/hydro/sph.py): one schema for the code, its checkpoints and docs.
 
 Everything the SPH integrator keeps between calls is a :class:`StateField`:
-its name (the code holds it as the attribute ``_<name>``, the ledgers as ``<name>``), dtype, rows (one
-per particle, one per tree node, or one per code), shape per row, dimension
-(codes.units; None for ticks, levels and indices), kind and doc. The kind is
+its name (the code holds it as the attribute ``_<name>``, the two ledgers as
+``<name>``), dtype, rows (one per particle, one per tree node, or one per
+code), shape per row, dimension (codes.units; None for ticks, levels and
+indices), kind and doc. The kind is
 
 * ``saved``: the integrator's state; a checkpoint stores exactly these fields
   (codes/io/checkpoint.py) and a code restored from them continues bit for bit;
@@ -11,9 +12,9 @@ per particle, one per tree node, or one per code), shape per row, dimension
   needed (the tree's inverse order, node boxes, the Morton-sorted predicted
   copies the C++ loops read, refilled by every prediction).
 
-Per-particle arrays are in the particle set's order, except those marked
-"tree order" (index = slot in the octree's Morton order, ``order[slot]`` is
-the particle). The code's parameters, particle set and counters
+Per-particle arrays are in the particle set's order, except those whose doc
+says "tree order" (index = slot in the octree's Morton order, ``order[slot]``
+is the particle). The code's parameters, particle set and counters
 (:class:`~codes.hydro.sph.SPHCounters`) are checkpointed beside this state.
 """
 
@@ -38,7 +39,7 @@ class StateField:
     """One declared piece of SPH state."""
 
     name: str
-    dtype: type  # np.float64, np.int64 or np.bool_ for arrays; float, int or bool for one-per-code scalars
+    dtype: type  # np.float64 or np.int64 for arrays; float, int or bool for one-per-code scalars
     rows: str  # "particle", "node" or "code"
     shape: tuple  # per row: () or (3,)
     dim: Dim | None
