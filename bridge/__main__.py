@@ -112,8 +112,12 @@ def _parser() -> tuple[argparse.ArgumentParser, list[str]]:
     rep = sub.add_parser("report", help="work-precision sweep of a FAST scene (FAST and Ind)")
     rep.add_argument("scene", choices=fast_names)
     rep.add_argument("--n", type=int, default=2000, help="particles (default 2000)")
-    rep.add_argument("--t-end", type=float, default=1.0, help="end time (default 1)")
-    rep.add_argument("--out", default="docs/results", help="directory for the table and plot (default docs/results)")
+    rep.add_argument("--t-end", type=float, default=0.8, help="end time (default 0.8: the Evrard reference time)")
+    rep.add_argument("--grid", nargs="+", default=None, metavar="NAME=V1,V2",
+                     help="accuracy settings to cross (default step_factor=0.4,0.2,0.1,0.05 cfl=0.3,0.15)")
+    rep.add_argument("--repeats", type=int, default=3, help="timings per setting; the median is shown (default 3)")
+    rep.add_argument("--out", default="reports", help="directory for the JSON, table and plot (default ./reports; "
+                     "docs/results only when asked)")
     bench = sub.add_parser("bench", help="run a benchmark")
     bench.add_argument("name", choices=list(BENCHES))
     bench.add_argument("--sizes", type=lambda s: [int(float(v)) for v in s.split(",")], default=None,
@@ -277,11 +281,14 @@ def main(argv=None) -> int:
         print(BENCHES[args.name](**kwargs))
         return 0
     if args.command == "report":
-        from .report import sweep, write
+        from .report import analyse, sweep, write
 
         if args.n <= 0 or not (math.isfinite(args.t_end) and args.t_end > 0):
             parser.error("--n and --t-end must be finite and > 0")
-        print(write(sweep(args.scene, args.n, args.t_end), args.scene, args.out, args.n, args.t_end))
+        if args.repeats < 1:
+            parser.error("--repeats must be >= 1")
+        grid = None if args.grid is None else _parse_grid(parser, args.grid)
+        print(write(analyse(sweep(args.scene, args.n, args.t_end, grid, args.repeats)), args.out))
         return 0
     if args.command is None:
         d = dict(DEFAULT)
@@ -291,6 +298,22 @@ def main(argv=None) -> int:
         _run_fast(scene, {p.name: p.default for p in scene.options} | d, integrator, None)
         return 0
     return _run_command(args, parser, fast_options)
+
+
+def _parse_grid(parser, items) -> dict:
+    """``--grid step_factor=0.2,0.1 cfl=0.3``: the report's accuracy settings, numbers > 0."""
+    grid = {}
+    for item in items:
+        name, _, values = item.partition("=")
+        if name not in ("step_factor", "cfl", "theta") or not values:
+            parser.error(f"--grid {item!r}: give NAME=V1,V2,... with NAME one of step_factor, cfl, theta")
+        try:
+            grid[name] = tuple(float(v) for v in values.split(","))
+        except ValueError:
+            parser.error(f"--grid {item!r}: the values must be numbers")
+        if any(not (math.isfinite(v) and v > 0) for v in grid[name]):
+            parser.error(f"--grid {item!r}: the values must be finite and > 0")
+    return grid
 
 
 if __name__ == "__main__":

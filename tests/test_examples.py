@@ -92,12 +92,15 @@ def test_gravity_only_and_hydro_only_scenes_report_their_errors(capsys):
     assert "scene plummer" in out and "scene sod" in out and "L1 rho" in out and "scene sedov" in out
 
 
-def test_report_writes_a_work_precision_table(tmp_path, capsys):
+def test_report_writes_json_table_and_never_touches_docs_results_unless_asked(tmp_path, capsys, monkeypatch):
     from bridge.__main__ import main
 
-    assert main(["report", "evrard", "--n", "300", "--t-end", "0.125", "--out", str(tmp_path)]) == 0
-    table = (tmp_path / "report_evrard.md").read_text()
-    assert table.count("| fast |") == 9 and table.count("| ind |") == 9
+    monkeypatch.chdir(tmp_path)
+    assert main(["report", "explosion", "--n", "300", "--t-end", "0.125", "--grid", "step_factor=0.4,0.2",
+                 "cfl=0.3", "--repeats", "1"]) == 0
+    table = (tmp_path / "reports" / "report_explosion.md").read_text()  # the default: ./reports
+    assert table.count("| fast") == 2 and table.count("| ind") == 2 and "No independent solution" in table
+    assert not (tmp_path / "docs").exists()
 
 
 def test_command_line_refuses_bad_arguments(capsys):
