@@ -243,6 +243,8 @@ def test_cli_sigterm_writes_a_checkpoint_exits_75_and_restart_finishes(tmp_path)
     args = ["--n", "300", "--t-end", "2", "--outputs", "2"]
     proc = subprocess.Popen([sys.executable, "-m", "bridge", "run", "explosion", *args, "--checkpoint", str(path)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+    line = proc.stderr.readline()  # the lattice sphere's count first, then the run's start
+    assert "--n 300: scene explosion runs with n = 389" in line, line
     line = proc.stderr.readline()  # printed once the signal handlers are in place
     assert "running from t = 0" in line, line
     proc.send_signal(signal.SIGTERM)
@@ -295,19 +297,20 @@ def test_cli_exit_code_70_on_a_failed_step(tmp_path, monkeypatch, capsys):
 
     real = FAST.evolve
 
-    def evolve(self, t_end):  # a step past t = 0.25 goes bad the way SPH reports it
-        if t_end > 0.25:
+    def evolve(self, t_end):  # a step past t = 0.4 goes bad the way SPH reports it
+        if t_end > 0.4:
             raise ParticleError(f"sph: particle 7 went bad at t = {t_end}: u = -1.0")
         real(self, t_end)
 
     monkeypatch.setattr(FAST, "evolve", evolve)
     path = tmp_path / "ck.h5"
     rc = main(["run", "explosion", "--n", "300", "--t-end", "1", "--checkpoint", str(path),
-               "--checkpoint-every", "sim:0.25"])
+               "--checkpoint-every", "sim:0.2"])
     err = capsys.readouterr().err
     assert rc == 70
-    assert "particle 7 went bad at t = 0.3125: u = -1.0" in err and f"{path} at t = 0.25 (left as it was)" in err
-    assert read_checkpoint(path).time == 0.25
+    # outputs at 0.2, 0.4, ...; the era after the output at 0.4 ends at 0.4 + dt_max = 0.4625
+    assert "particle 7 went bad at t = 0.4625: u = -1.0" in err and f"{path} at t = 0.4 (left as it was)" in err
+    assert read_checkpoint(path).time == 0.4
 
 
 # ---------------------------------------------------------------- bad checkpoints
