@@ -170,7 +170,7 @@ class FAST(System, GravityField):
     # ---------------------------------------------------------------- arrays
     @property
     def tick(self) -> float:
-        return self._dt / 2**self.max_level
+        return tl.tick_length(self._dt, self.max_level)
 
     def _hydro(self):
         return [s for s in self.systems if isinstance(s, BlockStepHydro)]
@@ -311,9 +311,9 @@ class FAST(System, GravityField):
 
     def _reanchor(self, dt: float) -> None:
         """Put the ladder's origin at the current time (every particle synchronised) with level-0 step ``dt``."""
-        if not tl.resolves_ticks(self._t + 2 * dt, dt / 2**self.max_level):
+        if not tl.resolves_ticks(self._t + 2 * dt, tl.tick_length(dt, self.max_level)):
             raise TimeError(f"FAST: at t = {self._t} float64 times no longer resolve the deepest step dt_max / "
-                            f"2**max_level = {dt / 2**self.max_level:.3e} of a ladder anchored there; lower "
+                            f"2**max_level = {tl.tick_length(dt, self.max_level):.3e} of a ladder anchored there; lower "
                             "max_level (or end on multiples of dt_max, which need no re-anchoring)")
         self._origin, self._T, self._dt = self._t, 0, float(dt)
         self._start_tick[:] = 0
@@ -324,7 +324,7 @@ class FAST(System, GravityField):
         """(origin, current tick, tick) of the ladder the next evolve runs on: dt_max's, anchored now
         after a cut last stretch."""
         if self._dt != self.dt_max:
-            return self._t, 0, self.dt_max / 2**self.max_level
+            return self._t, 0, tl.tick_length(self.dt_max, self.max_level)
         return self._origin, self._T, self.tick
 
     def _plan(self, t_end: float) -> tuple[int | None, int]:
@@ -338,7 +338,7 @@ class FAST(System, GravityField):
         if T_end is not None:
             return T_end, T_end
         top = 1 << self.max_level
-        T_a = int(np.floor((t_end - origin) / tick / top)) * top  # the last era end before t_end
+        T_a = tl.tick_before(t_end, origin, tick) // top * top  # the last era end before t_end
         if T_a <= T:
             return None, T
         if t_end - (origin + T_a * tick) >= 0.5 * self.dt_max:

@@ -41,7 +41,7 @@ import numpy as np
 from .errors import TimeError
 
 __all__ = ["Timeline", "SNAP", "UNREACHABLE", "level_ticks", "level_for", "step_ends", "active", "next_level",
-           "aligned_level", "fit_levels", "gravity_floor_level", "wake_tick", "era_end", "ticks_on_grid", "resolves_ticks",
+           "aligned_level", "fit_levels", "gravity_floor_level", "wake_tick", "era_end", "ticks_on_grid", "resolves_ticks", "tick_length", "tick_before", "tick_at_or_after",
            "final_ladder"]
 
 # A requested end closer than this fraction of a step to a grid point is taken
@@ -147,6 +147,22 @@ def ticks_on_grid(t: float, origin: float, tick: float) -> int | None:
     if origin + T * tick == t:
         return T
     return T if abs(T_f - T) <= 1e-6 + 1e-14 * abs(T_f) else None
+
+
+def tick_length(dt_max: float, max_level: int) -> float:
+    """The tick, dt_max / 2**max_level: the deepest level's step."""
+    return dt_max / 2.0**max_level
+
+
+def tick_before(t: float, origin: float, tick: float) -> int:
+    """The last tick at or before time ``t``."""
+    return int(np.floor((t - origin) / tick))
+
+
+def tick_at_or_after(t: float, origin: float, tick: float) -> int | None:
+    """The first tick at or after time ``t`` (e.g. of a feedback event), None beyond 2**62 ticks or at inf."""
+    T = np.ceil((t - origin) / tick)
+    return int(T) if T < 2**62 else None
 
 
 def resolves_ticks(t: float, tick: float) -> bool:

@@ -436,8 +436,8 @@ class SPH(BlockStepHydro):
     def _event_tick(self) -> int:
         """The first tick at or after the next feedback event, not before now (beyond any run when there is none)."""
         fb = self.parameters.feedback
-        T = np.inf if fb is None else np.ceil((fb.next_time() - self._origin) / self._tick)
-        return max(int(T), self._T) if T < 2**62 else 2**62 + 1
+        T = None if fb is None else ts.tick_at_or_after(fb.next_time(), self._origin, self._tick)
+        return 2**62 + 1 if T is None else max(T, self._T)
 
     def _apply_feedback(self):
         """Apply every feedback event due by the current tick (after the tick's steps ended)."""
@@ -491,7 +491,7 @@ class SPH(BlockStepHydro):
             return  # the ladder the code has, through model_time: re-anchoring would only move the alignment ticks
         p.timestep, p.max_level = staged.timestep, staged.max_level
         if not self._dirty:
-            self._tick = p.timestep / 2.0**p.max_level
+            self._tick = ts.tick_length(p.timestep, p.max_level)
             self._reanchor(self._t)
 
     def evolve(self, t_end: float) -> None:
@@ -504,7 +504,7 @@ class SPH(BlockStepHydro):
             return
         T_grid = ts.ticks_on_grid(t_end, self._origin, self._tick)
         on_grid = T_grid is not None
-        T_stop = T_grid if on_grid else int(np.floor((t_end - self._origin) / self._tick))
+        T_stop = T_grid if on_grid else ts.tick_before(t_end, self._origin, self._tick)
         self._apply_feedback()  # events overdue at the start (a process that began before model_time)
         while True:
             # the next step end; feedback events due by then are applied after it. Not at the
@@ -579,7 +579,7 @@ class SPH(BlockStepHydro):
         self._validate(pr.raw("mass"), pr.raw("position"), pr.raw("velocity"), pr.raw("u"), pr.raw("h"))
         self._eos  # noqa: B018  (raises for an incomplete EOS choice)
         # the saved state (sph_state.SAVED) at the start: every particle begins a step at tick 0
-        self._tick = p.timestep / 2.0**p.max_level
+        self._tick = ts.tick_length(p.timestep, p.max_level)
         self._origin = self._t
         self._T = 0
         self._mass = pr.raw("mass").copy()
