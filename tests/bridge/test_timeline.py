@@ -4,8 +4,8 @@ level_for is the one rounding rule (the longest ladder step not above the
 wanted one, exactly, also where log2 rounds the wrong way); next_level
 shrinks freely and grows one level only on ticks aligned to twice the old
 step; fit_levels deepens a step until it starts aligned and ends by its stop;
-wake_tick and era_end are the next multiples of a step; final_ladder ends an
-off-ladder stretch exactly (also tests/bridge/test_fast_end_times.py). A
+wake_tick and era_end are the next multiples of a step; tick_before and
+tick_at_or_after bracket an off-grid time; final_ladder ends an off-ladder stretch exactly (also tests/bridge/test_fast_end_times.py). A
 sequence of steps built from these rules tiles an era with every step on
 its own grid, the invariant FAST and SPH rely on.
 """
@@ -129,6 +129,23 @@ def test_final_ladder_ends_random_stretches_exactly(rng):
     for span in rng.uniform(1e-6, 1.999, 300):
         dt, ticks = tl.final_ladder(float(span), 1.0, 30)
         assert ticks * (dt / 2**30) == span and 0.5 < dt <= 1.0
+
+
+def test_ticks_before_and_after_an_off_grid_time_bracket_it(rng):
+    # the callers (SPH and FAST ending off the grid) use these only where ticks_on_grid found no grid
+    # point within its snap; there the bracket holds as the codes compute times: origin + T * tick
+    checked = 0
+    for _ in range(20000):
+        origin = float(rng.uniform(0, 10))
+        tick = tl.tick_length(float(rng.uniform(0.01, 1.0)), int(rng.integers(0, 40)))
+        t = origin + float(rng.uniform(0, 2.0 ** int(rng.integers(1, 40)))) * tick
+        if tl.ticks_on_grid(t, origin, tick) is not None:
+            continue
+        before, after = tl.tick_before(t, origin, tick), tl.tick_at_or_after(t, origin, tick)
+        assert origin + before * tick <= t <= origin + after * tick and after == before + 1
+        checked += 1
+    assert checked > 19000
+    assert tl.tick_at_or_after(np.inf, 0.0, 1.0) is None
 
 
 # ---------------------------------------------------------------- Timeline (shared-step codes, Bridge)
