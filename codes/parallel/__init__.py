@@ -1,0 +1,11 @@
+"""Running under MPI (mpi4py): the communicator with counters, domain decomposition, distributed gravity.
+
+The foundation of the distributed codes (docs/parallel.md): SPMD under
+``mpiexec``; with one rank or without mpi4py everything is the serial path.
+"""
+
+from .comm import Comm, PhaseCounters, world
+from .decompose import BITS, Decomposition, morton_keys
+from .gravity import ring_direct_field
+
+__all__ = ["Comm", "PhaseCounters", "world", "Decomposition", "morton_keys", "BITS", "ring_direct_field"]

@@ -1,0 +1,143 @@
+"""SPMD communication with counters per phase: the one place that talks to MPI (mpi4py).
+
+Every rank runs the same script under ``mpiexec -n N python -m mpi4py script.py``
+(``-m mpi4py`` turns an exception on one rank into an abort of all, instead of
+the others waiting in a collective forever). Without mpi4py, or with one rank,
+:func:`world` gives a serial communicator whose calls are local copies, so the
+code path of a serial run is the same code with ``size == 1``.
+
+Hot paths use mpi4py's buffer (uppercase) calls on contiguous NumPy arrays;
+message sizes are always exchanged before the data, so no buffer is sized from
+an estimate. Each call names its phase (e.g. "gravity", "migration",
+"reductions") and books, for this rank: messages sent (a collective counts one
+per peer it sends to), bytes sent, collective rounds and the seconds spent
+inside the call (waiting included): the counts a scaling model needs.
+"""
+
+from __future__ import annotations
+
+import time as _time
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+__all__ = ["Comm", "PhaseCounters", "world"]
+
+
+@dataclass
+class PhaseCounters:
+    """Communication of one phase on this rank since the communicator was made."""
+
+    messages: int = 0
+    bytes: int = 0
+    rounds: int = 0
+    seconds: float = 0.0
+
+
+_OPS = ("sum", "min", "max")
+
+
+class Comm:
+    """A communicator (mpi4py's, or none for one process) that counts what it sends, per phase."""
+
+    def __init__(self, mpi_comm=None):
+        self._c = mpi_comm
+        self.rank = 0 if mpi_comm is None else mpi_comm.Get_rank()
+        self.size = 1 if mpi_comm is None else mpi_comm.Get_size()
+        self.counters: dict[str, PhaseCounters] = {}
+
+    # ------------------------------------------------------------------ bookkeeping
+    def _book(self, phase: str, messages: int, nbytes: int, rounds: int, t0: float) -> None:
+        c = self.counters.setdefault(phase, PhaseCounters())
+        c.messages += messages
+        c.bytes += int(nbytes)
+        c.rounds += rounds
+        c.seconds += _time.perf_counter() - t0
+
+    def report(self) -> dict:
+        """{phase: {messages, bytes, rounds, seconds}} of this rank (JSON-ready)."""
+        return {k: asdict(v) for k, v in sorted(self.counters.items())}
+
+    @staticmethod
+    def _mpi():
+        from mpi4py import MPI
+
+        return MPI
+
+    # ------------------------------------------------------------------ collectives
+    def allreduce(self, phase: str, values, op: str = "sum") -> np.ndarray:
+        """Element-wise reduction of a small array over all ranks (every rank gets the result)."""
+        if op not in _OPS:
+            raise ValueError(f"allreduce op must be one of {_OPS}, got {op!r}")
+        a = np.ascontiguousarray(values)
+        t0 = _time.perf_counter()
+        if self._c is None:
+            return a.copy()
+        MPI = self._mpi()
+        out = np.empty_like(a)
+        self._c.Allreduce(a, out, op={"sum": MPI.SUM, "min": MPI.MIN, "max": MPI.MAX}[op])
+        self._book(phase, self.size - 1, a.nbytes * (self.size - 1), 1, t0)
+        return out
+
+    def allgatherv(self, phase: str, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Every rank's rows, concatenated in rank order, and the row count of each rank."""
+        a = np.ascontiguousarray(values)
+        t0 = _time.perf_counter()
+        if self._c is None:
+            return a.copy(), np.array([len(a)], dtype=np.int64)
+        counts = np.empty(self.size, dtype=np.int64)
+        self._c.Allgather(np.array([len(a)], dtype=np.int64), counts)
+        width = int(np.prod(a.shape[1:], dtype=np.int64))
+        out = np.empty((int(counts.sum()),) + a.shape[1:], dtype=a.dtype)
+        sizes = counts * width
+        displ = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+        self._c.Allgatherv(a, [out, (sizes, displ)])
+        self._book(phase, 2 * (self.size - 1), (8 + a.nbytes) * (self.size - 1), 2, t0)
+        return out, counts
+
+    def alltoallv(self, phase: str, values: np.ndarray, send_counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Send rows ``values[displ[r]:displ[r] + send_counts[r]]`` to rank r; rows received, in rank order, and
+        how many came from each rank. Counts travel first (one Alltoall), then the data."""
+        a = np.ascontiguousarray(values)
+        send_counts = np.ascontiguousarray(send_counts, dtype=np.int64)
+        if send_counts.shape != (self.size,) or send_counts.sum() != len(a):
+            raise ValueError(f"alltoallv: send_counts must be {self.size} counts summing to {len(a)} rows")
+        t0 = _time.perf_counter()
+        if self._c is None:
+            return a.copy(), send_counts.copy()
+        recv_counts = np.empty(self.size, dtype=np.int64)
+        self._c.Alltoall(send_counts, recv_counts)
+        width = int(np.prod(a.shape[1:], dtype=np.int64))
+        out = np.empty((int(recv_counts.sum()),) + a.shape[1:], dtype=a.dtype)
+        s, r = send_counts * width, recv_counts * width
+        sd = np.concatenate([[0], np.cumsum(s)[:-1]])
+        rd = np.concatenate([[0], np.cumsum(r)[:-1]])
+        self._c.Alltoallv([a, (s, sd)], [out, (r, rd)])
+        peers = int(np.count_nonzero(np.delete(send_counts, self.rank)))
+        sent = int(send_counts.sum() - send_counts[self.rank]) * width * a.itemsize
+        self._book(phase, (self.size - 1) + peers, 8 * (self.size - 1) + sent, 2, t0)
+        return out, recv_counts
+
+    def shift(self, phase: str, values: np.ndarray, step: int = 1) -> np.ndarray:
+        """Send ``values`` to rank + step and receive rank - step's (a ring pass; sizes first)."""
+        a = np.ascontiguousarray(values)
+        t0 = _time.perf_counter()
+        if self._c is None:
+            return a.copy()
+        dest, src = (self.rank + step) % self.size, (self.rank - step) % self.size
+        n = np.empty(1, dtype=np.int64)
+        self._c.Sendrecv(np.array([len(a)], dtype=np.int64), dest=dest, recvbuf=n, source=src)
+        out = np.empty((int(n[0]),) + a.shape[1:], dtype=a.dtype)
+        self._c.Sendrecv(a, dest=dest, recvbuf=out, source=src)
+        self._book(phase, 2, 8 + a.nbytes, 0, t0)
+        return out
+
+
+def world() -> Comm:
+    """The communicator of this run: all ranks under mpiexec, a serial one otherwise."""
+    try:
+        from mpi4py import MPI
+    except ImportError:
+        return Comm(None)
+    c = MPI.COMM_WORLD
+    return Comm(c if c.Get_size() > 1 else None)

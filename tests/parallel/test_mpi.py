@@ -1,0 +1,52 @@
+"""codes.parallel under mpiexec with 2 and 3 ranks, and the serial path (issue 13's foundation).
+
+pytest launches ``mpiexec -n N python -m mpi4py tests/parallel/mpi_checks.py``
+(OMP_NUM_THREADS=1; ``-m mpi4py`` aborts every rank when one raises). The
+checks compare each distributed result with the serial one: migration keeps
+every particle once and on its owner, domains are unions of top cells, cost
+imbalance <= 1.10 after balancing, the ring direct sum equals the serial sum to
+1e-13 and is deterministic, and no gravity bytes move when nobody is active.
+More ranks than cores run here, so only counts are meaningful, not times.
+"""
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+CHECKS = Path(__file__).with_name("mpi_checks.py")
+MPIEXEC = shutil.which("mpiexec", path=str(Path(sys.executable).parent)) or shutil.which("mpiexec")
+try:
+    import mpi4py  # noqa: F401
+except ImportError:
+    mpi4py = None
+needs_mpi = pytest.mark.skipif(MPIEXEC is None or mpi4py is None,
+                               reason="mpi4py and an mpiexec (pip install -e '.[mpi]') are needed")
+
+
+def _mpirun(n, *args, timeout=300):
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    return subprocess.run([MPIEXEC, "-n", str(n), sys.executable, "-m", "mpi4py", str(CHECKS), *args],
+                          capture_output=True, text=True, timeout=timeout, env=env)
+
+
+@needs_mpi
+@pytest.mark.parametrize("ranks", [2, 3])
+def test_distributed_results_equal_the_serial_ones(ranks):
+    res = _mpirun(ranks)
+    assert res.returncode == 0 and "ALL OK" in res.stdout, res.stdout + res.stderr
+
+
+@needs_mpi
+def test_an_exception_on_one_rank_ends_every_rank_with_that_error():
+    res = _mpirun(2, "fail", timeout=60)  # without -m mpi4py rank 0 would wait in the Allreduce forever
+    assert res.returncode != 0 and "rank 1 failed on purpose" in res.stderr
+
+
+def test_the_serial_path_is_the_same_code_with_one_rank():
+    res = subprocess.run([sys.executable, str(CHECKS)], capture_output=True, text=True, timeout=300,
+                         env=dict(os.environ, OMP_NUM_THREADS="1"))
+    assert res.returncode == 0 and "ALL OK" in res.stdout, res.stdout + res.stderr
