@@ -68,9 +68,10 @@ def level_for(dt_wanted, dt_max: float):
     with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
         ratio = np.where(dt_wanted > 0, dt_max / dt_wanted, np.inf)
         k = np.ceil(np.log2(np.maximum(ratio, 1.0)))
-    k = np.where(np.isfinite(k), k, UNREACHABLE).astype(np.int64)
-    # log2 round-off: make sure the step really is <= dt_wanted
-    too_long = dt_max / np.exp2(k.astype(np.float64)) > dt_wanted
+        k = np.where(np.isfinite(k), k, UNREACHABLE).astype(np.int64)
+        # log2 round-off: make sure the step really is <= dt_wanted (exp2 overflows to inf
+        # for UNREACHABLE and any level above 1023: the step is then 0, not too long)
+        too_long = (k < UNREACHABLE) & (dt_max / np.exp2(k.astype(np.float64)) > dt_wanted)
     return k + too_long
 
 

@@ -41,12 +41,10 @@ def test_level_for_is_the_longest_ladder_step_not_above_the_wanted_one(rng):
     assert np.all(k[wanted >= dt_max] == 0)
 
 
-@pytest.mark.xfail(strict=True, raises=FloatingPointError,
-                   reason="codes/timeline.py level_for: the round-off check dt_max / np.exp2(k) runs outside the "
-                          "errstate block, and exp2 overflows for k = UNREACHABLE (and any k > 1023): under "
-                          "np.errstate(all='raise') it raises FloatingPointError, otherwise it warns")
 def test_level_for_makes_zero_negative_and_nan_steps_unreachable():
-    k = tl.level_for(np.array([0.0, -1.0, np.nan]), 1.0)
+    # once an exp2 overflow outside the errstate block: FloatingPointError under np.errstate(all="raise")
+    with np.errstate(all="raise"):
+        k = tl.level_for(np.array([0.0, -1.0, np.nan]), 1.0)
     assert list(k) == [tl.UNREACHABLE] * 3
 
 
