@@ -33,3 +33,15 @@ def test_a_real_sweep_converges_in_the_step_factor_and_fast_is_not_beaten(scene)
         assert fine["gravity_steps"] > coarse["gravity_steps"]
         assert coarse["wall_min"] <= coarse["wall"] <= coarse["wall_max"]
     assert rep["fast_beaten"]["energy_error"] == []
+
+
+def test_the_evrard_reference_error_is_labelled_a_resolution_floor_at_small_n():
+    # N = 300 against the 1D solution: the profile error (~0.04 dex) is set by the SPH resolution,
+    # not by the step; halving C_g must not move it, and the report must say so
+    rep = analyse(sweep("evrard", n=300, t_end=0.25, grid={"step_factor": (0.4, 0.2), "cfl": (0.3,)}, repeats=1))
+    assert rep["reference"].startswith("1D Lagrangian")
+    for integrator in ("fast", "ind"):
+        coarse, fine = (r for r in rep["rows"] if r["integrator"] == integrator)
+        assert 0.005 < coarse["reference_error"] < 0.2  # a real comparison: neither zero nor garbage
+        assert "reference_error" in fine["floor"]
+        assert coarse["energy_error"] > tol("report.first_halving_gain") * fine["energy_error"]
