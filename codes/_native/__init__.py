@@ -25,4 +25,15 @@ if _dist_version is not None and _dist_version != _core.__version__:  # pragma: 
         f"package is {_dist_version}: rebuild with `pip install .`"
     )
 
-__all__ = ["_core"]
+
+
+def info() -> dict:
+    """Which instruction set the kernels run and why (``isa``, ``reason``), the sets this CPU can run
+    (``usable``), vector lanes and OpenMP. ``CODES_SIMD=scalar|avx2|avx512|neon`` in the environment
+    forces a set; one the CPU lacks is refused (RuntimeError) at import."""
+    return _core.info()
+
+
+info()  # an unusable CODES_SIMD fails here, at import, with the reason
+
+__all__ = ["_core", "info"]

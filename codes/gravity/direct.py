@@ -8,8 +8,11 @@ with Plummer softening f = (r^2 + eps^2)^(-3/2), w = -(r^2 + eps^2)^(-1/2), or
 the GADGET-2 cubic spline (Springel 2005 eq. 4; h = 2.8 eps, Newtonian for
 r >= h):
 
-* :func:`direct_field`: the C++ kernel (codes/_native/src/direct_sum.cpp),
-  AVX-512 where the CPU has it, OpenMP over targets;
+* :func:`direct_field`: the C++ kernel (codes/_native/src/direct_sum.cpp,
+  gravity_double.cpp) on the best instruction set the CPU has
+  (``codes._native.info()``), OpenMP over targets; ``precision="double"``
+  (the default: the oracle, the same bits on every instruction set) or
+  ``"mixed"`` (float32 pairs, float64 sums; Plummer only);
 * :func:`direct_field_numpy`: its NumPy twin, used by the tests.
 
 :class:`DirectGravity` holds particles and evolves them with a shared-step
@@ -34,6 +37,7 @@ from .base import ParticleGravityCode
 __all__ = ["DirectGravity", "direct_field", "direct_field_numpy", "SOFTENINGS"]
 
 SOFTENINGS = ("plummer", "spline")
+PRECISIONS = ("double", "mixed")
 
 
 def _softening_code(softening: str) -> int:
@@ -53,11 +57,13 @@ def _as_points(a, name: str) -> np.ndarray:
 
 
 def direct_field(targets, sources, masses, eps: float = 0.0, softening: str = "plummer", *, G: float = 1.0,
-                 self_index=None, threads: int = 0, simd: bool = True) -> Field:
+                 self_index=None, threads: int = 0, simd: bool = True, precision: str = "double") -> Field:
     """Field of point masses ``(sources, masses)`` at ``targets`` by the C++ kernel.
 
     ``self_index[i]`` is the source index of target i (its own term is left
     out) or -1; None means the targets are not among the sources.
+    ``simd=False`` runs the scalar instruction set whatever the CPU has;
+    ``precision`` is "double" or "mixed" (spline softening always runs double).
     """
     t = _as_points(targets, "targets")
     s = _as_points(sources, "sources")
@@ -71,10 +77,15 @@ def direct_field(targets, sources, masses, eps: float = 0.0, softening: str = "p
         si = np.ascontiguousarray(self_index, dtype=np.int64)
         if si.shape != (len(t),):
             raise ParticleError(f"self_index must have shape ({len(t)},), got {si.shape}")
+    if precision not in PRECISIONS:
+        raise ParameterError(f"precision must be one of {list(PRECISIONS)}, got {precision!r}")
+    p = _core.DirectParams()
+    p.G, p.eps, p.threads, p.simd = float(G), float(eps), int(threads), bool(simd)
+    p.softening = getattr(_core.DirectSoftening, SOFTENINGS[_softening_code(softening)])
+    p.precision = getattr(_core.DirectPrecision, precision)
     acc = np.empty_like(t)
     pot = np.empty(len(t))
-    _core.direct_accelerations(t, si, s, m, acc, pot, float(G), float(eps), _softening_code(softening),
-                               int(threads), bool(simd))
+    _core.direct_accelerations(p, t, si, s, m, acc, pot)
     return Field(acc, pot)
 
 

@@ -39,9 +39,10 @@ from ..interface import Field
 __all__ = ["KERNELS", "SOFTENINGS", "TreeCounters", "TreeField"]
 
 SOFTENINGS = ("plummer", "spline")
-# Interaction kernels (Plummer softening; spline always runs the scalar double kernel):
-# "mixed": AVX-512, node terms in float32 (rounding ~1e-6 of the field), pairs in float64;
-# "double": AVX-512, everything in float64; "scalar": portable float64 loops.
+# Interaction kernels, on the instruction set codes._native.info() names (CODES_SIMD forces one):
+# "mixed": far node terms in float32 in the group's frame, float64 sums (codes/_native/src/gravity_mixed.cpp),
+#          particle pairs in float64; "double": float64, the same bits on every
+#          instruction set; "scalar": float64 on the scalar set whatever the CPU has (the oracle).
 KERNELS = ("mixed", "double", "scalar")
 
 
@@ -212,15 +213,24 @@ class TreeField:
         return False
 
     # walking ------------------------------------------------------------------
+    @property
+    def _params(self):
+        """The walk's settings as the binding's struct (tree_gravity.hpp Params)."""
+        p = _core.TreeParams()
+        p.G = self.G
+        p.softening = getattr(_core.TreeSoftening, self.softening)
+        p.quadrupole = self.quadrupole
+        p.threads = self.threads
+        p.simd = self.kernel != "scalar"
+        p.precision = _core.TreePrecision.mixed if self.kernel == "mixed" else getattr(_core.TreePrecision, "double")
+        return p
+
     def _walk(self, tpos, teps, tself, offset, group_node) -> tuple[np.ndarray, np.ndarray]:
         acc = np.empty_like(tpos)
         pot = np.empty(len(tpos))
         t0 = _time.perf_counter()
-        pp, pn = _core.tree_walk(self.begin, self.end, self.next, self.rec, self.quad, self.pos, self.mass,
-                                 self.eps, tpos, teps,
-                                 tself, offset, group_node, acc, pot, self.G, SOFTENINGS.index(self.softening),
-                                 self.quadrupole, self.threads, self.kernel != "scalar",
-                                 self.kernel == "mixed")
+        pp, pn = _core.tree_walk(self._params, self.begin, self.end, self.next, self.rec, self.quad, self.pos,
+                                 self.mass, self.eps, tpos, teps, tself, offset, group_node, acc, pot)
         c = self.counters
         c.walks += 1
         c.targets += len(tpos)

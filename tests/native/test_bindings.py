@@ -13,7 +13,9 @@ def _call(tpos, spos=None, m=None, acc=None, pot=None, self_index=None):
     m = np.ones(len(spos)) if m is None else m
     acc = np.empty((len(tpos), 3)) if acc is None else acc
     pot = np.empty(len(tpos)) if pot is None else pot
-    _core.direct_accelerations(tpos, self_index, spos, m, acc, pot, 1.0, 0.1, 0, 1, True)
+    p = _core.DirectParams()
+    p.eps, p.threads = 0.1, 1
+    _core.direct_accelerations(p, tpos, self_index, spos, m, acc, pot)
 
 
 @pytest.mark.parametrize(
@@ -40,7 +42,8 @@ def test_compiled_version_matches_package_metadata():
 def test_binding_exports_only_documented_symbols():
     public = {n for n in dir(_core) if not n.startswith("_")}
     assert public == {"direct_accelerations", "direct_flops_per_pair", "fma_flops", "max_threads", "openmp",
-                      "simd_available",
+                      "simd_available", "info", "DirectParams", "DirectSoftening", "DirectPrecision",
+                      "TreeParams", "TreeSoftening", "TreePrecision",
                       "octree_build", "octree_bounds", "octree_gather",
                       "tree_moments", "tree_groups", "tree_walk", "tree_rec_width",
                       "sph_density", "sph_force", "sph_kernel_eval", "sph_limiter_scatter", "sph_node_hmax",

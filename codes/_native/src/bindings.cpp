@@ -10,10 +10,12 @@
 #include <stdexcept>
 
 #include <nanobind/stl/optional.h>
+#include <nanobind/stl/string.h>
 #include <utility>
 #include <vector>
 
 #include "codes/direct_sum.hpp"
+#include "codes/kernels.hpp"
 #include "codes/octree.hpp"
 #include "codes/peak.hpp"
 #include "codes/tree_gravity.hpp"
@@ -40,9 +42,8 @@ static void need_rows(const char* what, std::size_t got, std::size_t want) {
                                 std::to_string(want));
 }
 
-static void direct_accelerations(Vec3 tpos, std::optional<Idx> self_index, Vec3 spos,
-                                 Vec smass, Out3 acc, Out pot, double G, double eps,
-                                 int softening, int threads, bool simd) {
+static void direct_accelerations(const direct::Params& p, Vec3 tpos, std::optional<Idx> self_index, Vec3 spos,
+                                 Vec smass, Out3 acc, Out pot) {
   const auto M = static_cast<std::int64_t>(tpos.shape(0));
   const auto N = static_cast<std::int64_t>(spos.shape(0));
   if (static_cast<std::int64_t>(smass.shape(0)) != N)
@@ -51,18 +52,33 @@ static void direct_accelerations(Vec3 tpos, std::optional<Idx> self_index, Vec3 
     throw std::invalid_argument("acc and pot must have one row per target");
   if (self_index && static_cast<std::int64_t>(self_index->shape(0)) != M)
     throw std::invalid_argument("self_index must have one entry per target");
-  if (softening != 0 && softening != 1)
-    throw std::invalid_argument("softening must be 0 (plummer) or 1 (spline)");
-  direct::Params p;
-  p.G = G;
-  p.eps = eps;
-  p.softening = static_cast<direct::Softening>(softening);
-  p.threads = threads;
-  p.simd = simd;
   const std::int64_t* self = self_index ? self_index->data() : nullptr;
   nb::gil_scoped_release release;
   direct::accelerations(p, M, tpos.data(), self, N, spos.data(), smass.data(),
                         acc.data(), pot.data());
+}
+
+// Which instruction set runs and why (kernels.hpp, dispatch.cpp).
+static nb::dict info() {
+  const codes::Table& t = codes::active();
+  nb::dict d;
+  d["isa"] = t.name;
+  d["reason"] = codes::active_reason();
+  d["lanes_double"] = t.lanes_d;
+  d["lanes_float"] = t.lanes_f;
+  const codes::Table* u[4];
+  const int n = codes::usable(u, 4);
+  nb::list names;
+  for (int k = 0; k < n; ++k) names.append(u[k]->name);
+  d["usable"] = names;
+#if defined(CODES_HAVE_OPENMP)
+  d["openmp"] = true;
+  d["max_threads"] = omp_get_max_threads();
+#else
+  d["openmp"] = false;
+  d["max_threads"] = 1;
+#endif
+  return d;
 }
 
 static nb::tuple fma_flops(std::int64_t iterations, int threads) {
@@ -165,12 +181,11 @@ static std::int64_t tree_groups(Idx begin, Idx end, Idx next, std::int64_t group
                               offset.data(), node.data(), group_of.data());
 }
 
-static nb::tuple tree_walk(Idx begin, Idx end, Idx next,
+static nb::tuple tree_walk(const tree_gravity::Params& p, Idx begin, Idx end, Idx next,
                            nb::ndarray<const double, nb::shape<-1, tree_gravity::rec_width>, nb::c_contig,
                                        nb::device::cpu> rec,
                            Vec6 quad, Vec3 pos, Vec mass, Vec eps, Vec3 tpos, Vec teps,
-                           std::optional<Idx> tself, Idx offset, std::optional<Idx> group_node, Out3 acc, Out pot, double G, int softening,
-                           bool quadrupole, int threads, bool simd, bool single_far) {
+                           std::optional<Idx> tself, Idx offset, std::optional<Idx> group_node, Out3 acc, Out pot) {
   const std::size_t n = begin.shape(0), N = pos.shape(0), M = tpos.shape(0);
   for (auto [w, r] : {std::pair{"end", end.shape(0)}, {"next", next.shape(0)}, {"rec", rec.shape(0)},
                       {"quad", quad.shape(0)}})
@@ -190,20 +205,12 @@ static nb::tuple tree_walk(Idx begin, Idx end, Idx next,
       if (group_node->data()[g] < 0 || group_node->data()[g] >= static_cast<std::int64_t>(n))
         throw std::invalid_argument("group_node holds an index outside the tree");
   }
-  if (softening != 0 && softening != 1) throw std::invalid_argument("softening must be 0 (plummer) or 1 (spline)");
   tree_gravity::Nodes nd{static_cast<std::int64_t>(n), begin.data(), end.data(), next.data(), rec.data(),
                          quad.data()};
   tree_gravity::Sources s{static_cast<std::int64_t>(N), pos.data(), mass.data(), eps.data()};
   tree_gravity::Targets t{static_cast<std::int64_t>(M), tpos.data(), teps.data(),
                           tself ? tself->data() : nullptr, static_cast<std::int64_t>(offset.shape(0)) - 1,
                           offset.data(), group_node ? group_node->data() : nullptr};
-  tree_gravity::Params p;
-  p.G = G;
-  p.softening = static_cast<tree_gravity::Softening>(softening);
-  p.quadrupole = quadrupole;
-  p.threads = threads;
-  p.simd = simd;
-  p.single_far = single_far;
   tree_gravity::Counts c;
   {
     nb::gil_scoped_release release;
@@ -376,14 +383,29 @@ NB_MODULE(_core, m) {
   m.attr("direct_flops_per_pair") = direct::flops_per_pair;
   // noconvert: a float32 or strided array is refused (TypeError), never silently
   // copied; for the outputs a copy would mean results written into a temporary.
-  m.def("direct_accelerations", &direct_accelerations, nb::arg("tpos").noconvert(),
+  nb::enum_<direct::Softening>(m, "DirectSoftening")
+      .value("plummer", direct::Softening::plummer)
+      .value("spline", direct::Softening::spline);
+  nb::enum_<direct::Precision>(m, "DirectPrecision")
+      .value("double", direct::Precision::double_)
+      .value("mixed", direct::Precision::mixed);
+  nb::class_<direct::Params>(m, "DirectParams", "Settings of direct_accelerations (direct_sum.hpp).")
+      .def(nb::init<>())
+      .def_rw("G", &direct::Params::G)
+      .def_rw("eps", &direct::Params::eps)
+      .def_rw("softening", &direct::Params::softening)
+      .def_rw("threads", &direct::Params::threads)
+      .def_rw("simd", &direct::Params::simd)
+      .def_rw("precision", &direct::Params::precision);
+  m.def("direct_accelerations", &direct_accelerations, nb::arg("params"), nb::arg("tpos").noconvert(),
         nb::arg("self_index").none().noconvert(), nb::arg("spos").noconvert(),
         nb::arg("smass").noconvert(), nb::arg("acc").noconvert(), nb::arg("pot").noconvert(),
-        nb::arg("G"), nb::arg("eps"), nb::arg("softening"),
-        nb::arg("threads"), nb::arg("simd"),
         "Softened direct-summation accelerations and potentials (writes acc, pot).");
-  m.def("simd_available", &direct::simd_available,
-        "True when the AVX-512 direct-summation kernel runs on this CPU.");
+  m.def("info", &info,
+        "The instruction set the kernels run (isa), why (reason), lanes, the sets this CPU can run "
+        "(usable; CODES_SIMD=name forces one), OpenMP.");
+  m.def("simd_available", [] { return std::string(codes::active().name) != "scalar"; },
+        "True when the kernels run a vector instruction set (info()['isa'] != 'scalar').");
   m.def("fma_flops", &fma_flops, nb::arg("iterations"), nb::arg("threads"),
         "Run an FMA throughput loop; returns (flops done, vector width in doubles).");
   m.def("octree_build", &octree_build, nb::arg("pos").noconvert(), nb::arg("leaf_size"), nb::arg("threads"),
@@ -405,14 +427,27 @@ NB_MODULE(_core, m) {
         nb::arg("next").noconvert(), nb::arg("group_size"), nb::arg("offset").noconvert(),
         nb::arg("node").noconvert(), nb::arg("group_of").noconvert(),
         "Target groups of the tree (offsets, tree node, group of each slot); returns their number.");
-  m.def("tree_walk", &tree_walk, nb::arg("begin").noconvert(), nb::arg("end").noconvert(),
+  nb::enum_<tree_gravity::Softening>(m, "TreeSoftening")
+      .value("plummer", tree_gravity::Softening::plummer)
+      .value("spline", tree_gravity::Softening::spline);
+  nb::enum_<tree_gravity::Precision>(m, "TreePrecision")
+      .value("double", tree_gravity::Precision::double_)
+      .value("mixed", tree_gravity::Precision::mixed);
+  nb::class_<tree_gravity::Params>(m, "TreeParams", "Settings of tree_walk (tree_gravity.hpp).")
+      .def(nb::init<>())
+      .def_rw("G", &tree_gravity::Params::G)
+      .def_rw("softening", &tree_gravity::Params::softening)
+      .def_rw("quadrupole", &tree_gravity::Params::quadrupole)
+      .def_rw("threads", &tree_gravity::Params::threads)
+      .def_rw("simd", &tree_gravity::Params::simd)
+      .def_rw("precision", &tree_gravity::Params::precision);
+  m.def("tree_walk", &tree_walk, nb::arg("params"), nb::arg("begin").noconvert(), nb::arg("end").noconvert(),
         nb::arg("next").noconvert(), nb::arg("rec").noconvert(), nb::arg("quad").noconvert(),
         nb::arg("pos").noconvert(),
         nb::arg("mass").noconvert(), nb::arg("eps").noconvert(), nb::arg("tpos").noconvert(),
         nb::arg("teps").noconvert(), nb::arg("tself").none().noconvert(), nb::arg("offset").noconvert(),
         nb::arg("group_node").none().noconvert(),
-        nb::arg("acc").noconvert(), nb::arg("pot").noconvert(), nb::arg("G"), nb::arg("softening"),
-        nb::arg("quadrupole"), nb::arg("threads"), nb::arg("simd"), nb::arg("single_far"),
+        nb::arg("acc").noconvert(), nb::arg("pot").noconvert(),
         "Group tree walk: accelerations and potentials of grouped targets; returns (n_pp, n_pn).");
   // SPH
   m.def("sph_density", &sph_density, nb::arg("kernel"), nb::arg("n_ngb"), nb::arg("tol"), nb::arg("max_iter"),

@@ -1,7 +1,11 @@
-// SPH loops (see include/codes/sph.hpp). NumPy twins: codes/hydro/density.py.
+// SPH loops (see include/codes/sph.hpp), compiled once per instruction set
+// (simd.hpp; entry points at the end). NumPy twins: codes/hydro/density.py.
 #include "codes/sph.hpp"
 
 #include "codes/common.hpp"
+#include "codes/kernels.hpp"
+#include "codes/simd.hpp"
+#include "isa_kernels.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -12,6 +16,7 @@
 #endif
 
 namespace sph {
+namespace CODES_ISA {
 namespace {
 
 constexpr double pi = 3.14159265358979323846;
@@ -257,11 +262,7 @@ inline double min_image(double d, double L, double hL) {
 }
 
 // Squared distances from x to every candidate into c.r2: a loop the compiler
-// vectorises, compiled for AVX-512, AVX2 and baseline x86-64 and chosen at load
-// time (GCC function multiversioning), so the default build stays portable.
-#if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__)
-__attribute__((target_clones("avx512f", "avx2", "default")))
-#endif
+// vectorises (compiled per instruction set with this file).
 void candidate_r2(const Box& b, Candidates& c, const double* x) {
   const std::size_t n = c.n;
   double* __restrict r2 = c.r2.data();
@@ -308,6 +309,7 @@ void filter(const Box& b, Candidates& c, const double* mass_s, const double* x, 
 
 }  // namespace
 
+#if CODES_ISA_ID == CODES_ISA_SCALAR
 void kernel_eval(Kernel k, std::int64_t n, const double* r, double H, double* w, double* dwdr,
                  double* dwdH) {
   const double s = sigma(k), Hinv = 1.0 / H, H3 = Hinv * Hinv * Hinv, H4 = H3 * Hinv;
@@ -324,6 +326,8 @@ void kernel_eval(Kernel k, std::int64_t n, const double* r, double H, double* w,
     dwdH[i] = -s * H4 * (3.0 * ww + q * dw);  // d/dH of sigma H^-3 w(r/H)
   }
 }
+
+#endif
 
 namespace {
 
@@ -604,6 +608,8 @@ std::int64_t force(const ForceParams& p, const TreeView& tree, std::int64_t m,
   }
 }
 
+#if CODES_ISA_ID == CODES_ISA_SCALAR
+// Memory-bound loops: compiled for the baseline only.
 std::int64_t predict(const PredictParams& p, std::int64_t n, const std::int64_t* order, double t,
                      const double* t0, const double* x0, const double* v0, const double* a,
                      const double* u0, const double* dudt, const double* H0, const double* rho0,
@@ -670,6 +676,8 @@ void node_hmax(std::int64_t n_nodes, const std::int64_t* begin, const std::int64
   }
 }
 
+#endif
+
 std::int64_t limiter_scatter(const Box& box, const TreeView& tree, std::int64_t m,
                              const std::int64_t* tslot, const std::int64_t* level,
                              const double* pos_s, const double* H_s, std::int64_t* maxlev_s,
@@ -710,5 +718,54 @@ std::int64_t limiter_scatter(const Box& box, const TreeView& tree, std::int64_t 
   }
   return pairs;
 }
+
+}  // namespace CODES_ISA
+
+#if CODES_ISA_ID == CODES_ISA_SCALAR
+// Entry points of sph.hpp: the pair loops through the active set (kernels.hpp).
+std::int64_t density(const DensityParams& p, const TreeView& tree, std::int64_t m,
+                     const std::int64_t* tslot, const double* pos_s, const double* vel_s,
+                     const double* mass_s, double* H_io, double* rho, double* omega,
+                     double* divv, double* curlv, std::int64_t* n_inside, int* status) {
+  return codes::active().sph_density(p, tree, m, tslot, pos_s, vel_s, mass_s, H_io, rho, omega, divv, curlv,
+                                     n_inside, status);
+}
+
+std::int64_t force(const ForceParams& p, const TreeView& tree, std::int64_t m,
+                   const std::int64_t* tslot, const double* pos_s, const double* vel_s,
+                   const double* mass_s, const double* H_s, const double* rho_s,
+                   const double* A_s, const double* c_s, const double* bal_s,
+                   double* acc, double* dudt, double* vsig) {
+  return codes::active().sph_force(p, tree, m, tslot, pos_s, vel_s, mass_s, H_s, rho_s, A_s, c_s, bal_s, acc,
+                                   dudt, vsig);
+}
+
+std::int64_t limiter_scatter(const Box& box, const TreeView& tree, std::int64_t m,
+                             const std::int64_t* tslot, const std::int64_t* level,
+                             const double* pos_s, const double* H_s, std::int64_t* maxlev_s,
+                             int threads) {
+  return codes::active().sph_limiter_scatter(box, tree, m, tslot, level, pos_s, H_s, maxlev_s, threads);
+}
+
+std::int64_t predict(const PredictParams& p, std::int64_t n, const std::int64_t* order, double t,
+                     const double* t0, const double* x0, const double* v0, const double* a,
+                     const double* u0, const double* dudt, const double* H0, const double* rho0,
+                     const double* divv, const double* omega, const double* bal, double* pos_s,
+                     double* vel_s, double* u_s, double* H_s, double* rho_s, double* A_s,
+                     double* c_s, double* bal_s) {
+  return CODES_ISA::predict(p, n, order, t, t0, x0, v0, a, u0, dudt, H0, rho0, divv, omega, bal, pos_s, vel_s,
+                            u_s, H_s, rho_s, A_s, c_s, bal_s);
+}
+
+void node_hmax(std::int64_t n_nodes, const std::int64_t* begin, const std::int64_t* end,
+               const std::int64_t* next, const double* H_s, double* hmax, int threads) {
+  CODES_ISA::node_hmax(n_nodes, begin, end, next, H_s, hmax, threads);
+}
+
+void kernel_eval(Kernel k, std::int64_t n, const double* r, double H, double* w, double* dwdr,
+                 double* dwdH) {
+  CODES_ISA::kernel_eval(k, n, r, H, w, dwdr, dwdH);
+}
+#endif
 
 }  // namespace sph

@@ -15,12 +15,18 @@ enum class Softening : int {
   spline = 1,
 };
 
+// "double": exact pair arithmetic, the same bits on every instruction set (the
+// oracle). "mixed": float32 pairs, double sums (gravity_mixed.cpp; Plummer
+// only, spline runs double).
+enum class Precision : int { double_ = 0, mixed = 1 };
+
 struct Params {
   double G = 1.0;
   double eps = 0.0;                       // softening length (code units)
   Softening softening = Softening::plummer;
   int threads = 0;                        // 0: OpenMP's default
-  bool simd = true;                       // allow the AVX-512 kernel when the CPU has it
+  bool simd = true;                       // false: the scalar set, whatever the CPU has
+  Precision precision = Precision::double_;
 };
 
 // acc[i] = sum_j G m_j (x_j - x_i) f(r_ij) and pot[i] = sum_j G m_j phi(r_ij)
@@ -31,9 +37,6 @@ void accelerations(const Params& p, std::int64_t M, const double* tpos,
                    const std::int64_t* self_index, std::int64_t N,
                    const double* spos, const double* smass, double* acc,
                    double* pot);
-
-// True when this process runs the AVX-512 kernel (CPU support, compiled in).
-bool simd_available();
 
 // Floating-point operations counted per Plummer pair in accelerations(), each
 // operation counted once (sqrt and divide as one flop each, no weighting):

@@ -71,15 +71,19 @@ struct Targets {
   const std::int64_t* group_node = nullptr;  // (n_groups) or null
 };
 
+// "double": exact pair arithmetic, the same bits on every instruction set.
+// "mixed": node terms in float32 in the group's frame, double sums
+// (gravity_mixed.cpp), for nodes between L/16 and 1e4 L of the group
+// (tree_gravity.cpp); particle pairs in double.
+enum class Precision : int { double_ = 0, mixed = 1 };
+
 struct Params {
   double G = 1.0;
   Softening softening = Softening::plummer;
   bool quadrupole = true;
   int threads = 0;
-  bool simd = true;  // the AVX-512 Plummer kernels when the CPU has them
-  // With simd: node (far-field) terms in float32 (tree_gravity.cpp,
-  // nodes_avx512_single); particle-particle terms always in double.
-  bool single_far = false;
+  bool simd = true;  // false: the scalar set, whatever the CPU has
+  Precision precision = Precision::mixed;
 };
 
 struct Counts {
@@ -108,7 +112,5 @@ std::int64_t groups(std::int64_t n_nodes, const std::int64_t* begin, const std::
 // acc (M,3) and pot (M) of the targets from all sources through the tree.
 Counts walk(const Params& p, const Nodes& nodes, const Sources& s, const Targets& t,
             double* acc, double* pot);
-
-bool simd_available();
 
 }  // namespace tree_gravity
