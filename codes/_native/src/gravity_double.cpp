@@ -1,8 +1,9 @@
 // Double-precision gravity kernels (kernels.hpp), compiled once per
 // instruction set with -ffp-contract=off (CMakeLists.txt). Targets sit in
-// lanes_d vector lanes, sources are read one at a time: each target's sums
-// run in source order with the operations of the scalar loop, so every set
-// returns the scalar path's bits (the oracle, tests/native/test_isa_agreement.py).
+// vector lanes (NV vectors of lanes_d), sources are read one at a time:
+// each target's sums run in source order with the operations of the scalar
+// loop, so every set returns the scalar path's bits (the oracle;
+// tests/native/test_isa_agreement.py).
 #include "codes/common.hpp"
 #include "codes/kernels.hpp"
 #include "codes/simd.hpp"
@@ -15,68 +16,101 @@ namespace codes {
 namespace CODES_ISA {
 namespace {
 
-constexpr int NL = lanes_d;
+constexpr int NV = 2;              // target vectors per pass: independent chains
+constexpr int TB = NV * lanes_d;   // targets per pass
+
+// Targets k0 .. k0 + TB of t in lanes (a short pass repeats its last target).
+struct Lanes {
+  vd x[NV], y[NV], z[NV], e[NV];
+  vl self[NV];
+  Lanes(const TargetBlock& t, std::int64_t k0) {
+    for (int k = 0; k < TB; ++k) {
+      const std::int64_t i = std::min<std::int64_t>(k0 + k, t.nt - 1);
+      const int v = k / lanes_d, l = k % lanes_d;
+      x[v][l] = t.pos[3 * i];
+      y[v][l] = t.pos[3 * i + 1];
+      z[v][l] = t.pos[3 * i + 2];
+      e[v][l] = t.eps[i];
+      self[v][l] = t.self[i];
+    }
+  }
+};
+
+struct Sums {
+  vd ax[NV], ay[NV], az[NV], ph[NV];
+  void add_to(const TargetBlock& t, std::int64_t k0) const {
+    for (int k = 0; k < TB && k0 + k < t.nt; ++k) {
+      const int v = k / lanes_d, l = k % lanes_d;
+      double* o = t.out + 4 * (k0 + k);
+      o[0] += ax[v][l];
+      o[1] += ay[v][l];
+      o[2] += az[v][l];
+      o[3] += ph[v][l];
+    }
+  }
+};
+
+// GADGET-2 spline (common.hpp spline_fw) lane by lane: both branches and a select.
+inline void spline_fw(vd r2, vd h, vd& f, vd& w) {
+  const vd r = vsqrt(r2);
+  const vd rinv = 1.0 / r;
+  const vd hinv = 1.0 / h;
+  const vd h3inv = hinv * hinv * hinv;
+  const vd u = r * hinv;
+  const vd f_in = h3inv * (32.0 / 3.0 + u * u * (32.0 * u - 38.4));
+  const vd w_in = hinv * (-2.8 + u * u * (16.0 / 3.0 + u * u * (6.4 * u - 9.6)));
+  const vd f_mid = h3inv * (64.0 / 3.0 - 48.0 * u + 38.4 * u * u - 32.0 / 3.0 * u * u * u -
+                            1.0 / 15.0 / (u * u * u));
+  const vd w_mid = hinv * (1.0 / (15.0 * u) - 3.2 +
+                           u * u * (32.0 / 3.0 + u * (-16.0 + u * (9.6 - 32.0 / 15.0 * u))));
+  const vl outside = r >= h, inner = u < 0.5;
+  f = outside ? rinv * rinv * rinv : (inner ? f_in : f_mid);
+  w = outside ? -rinv : (inner ? w_in : w_mid);
+}
 
 // Point sources: a = sum_j m_j f(r) (x_j - x_i), phi = sum_j m_j w(r) with
 // Plummer f = (r^2 + e^2)^(-3/2), w = -(r^2 + e^2)^(-1/2) (Plummer 1911) or
 // the GADGET-2 spline (common.hpp); e = max(eps_i, eps_j).
 template <Soft S>
-void points_block(const PointList& s, const TargetBlock& t, std::int64_t k0) {
-  double X[NL], Y[NL], Z[NL], E[NL], AX[NL], AY[NL], AZ[NL], PH[NL];
-  std::int64_t SELF[NL];
-  for (int k = 0; k < NL; ++k) {
-    const std::int64_t i = std::min<std::int64_t>(k0 + k, t.nt - 1);  // a short block repeats its last target
-    X[k] = t.pos[3 * i];
-    Y[k] = t.pos[3 * i + 1];
-    Z[k] = t.pos[3 * i + 2];
-    E[k] = t.eps[i];
-    SELF[k] = t.self[i];
-    AX[k] = AY[k] = AZ[k] = PH[k] = 0;
-  }
+void points_pass(const PointList& s, const TargetBlock& t, std::int64_t k0) {
+  const Lanes T(t, k0);
+  Sums A{};
   for (std::int64_t j = 0; j < s.n; ++j) {
-    const double xj = s.x[j], yj = s.y[j], zj = s.z[j], mj = s.m[j];
-    const double ej = s.eps[j];
+    const double xj = s.x[j], yj = s.y[j], zj = s.z[j], mj = s.m[j], ej = s.eps[j];
     const std::int64_t id = s.idx[j];
-#pragma omp simd
-    for (int k = 0; k < NL; ++k) {
-      const double dx = xj - X[k], dy = yj - Y[k], dz = zj - Z[k];
-      const double e = std::max(E[k], ej);
-      const bool self = id == SELF[k];
+    for (int v = 0; v < NV; ++v) {
+      const vd dx = xj - T.x[v], dy = yj - T.y[v], dz = zj - T.z[v];
+      const vd e = T.e[v] < ej ? broadcast(ej) : T.e[v];  // std::max(eps_i, eps_j)
+      const vl self = T.self[v] == id;
       // the self term is computed at r = 1 with zero mass: a finite 0 added
-      const double r2 = self ? 1.0 : dx * dx + dy * dy + dz * dz;
-      const double m = self ? 0.0 : mj;
-      double f, w;
+      const vd r2 = self ? broadcast(1.0) : dx * dx + dy * dy + dz * dz;
+      const vd m = self ? vd{} : broadcast(mj);
+      vd f, w;
       if constexpr (S == Soft::plummer) {
-        const double rinv = 1.0 / std::sqrt(r2 + e * e);
+        const vd rinv = 1.0 / vsqrt(r2 + e * e);
         f = rinv * rinv * rinv;
         w = -rinv;
       } else {
         spline_fw(r2, 2.8 * e, f, w);
       }
-      const double mf = m * f;
-      AX[k] += mf * dx;
-      AY[k] += mf * dy;
-      AZ[k] += mf * dz;
-      PH[k] += m * w;
+      const vd mf = m * f;
+      A.ax[v] += mf * dx;
+      A.ay[v] += mf * dy;
+      A.az[v] += mf * dz;
+      A.ph[v] += m * w;
     }
   }
-  for (int k = 0; k < NL && k0 + k < t.nt; ++k) {
-    double* o = t.out + 4 * (k0 + k);
-    o[0] += AX[k];
-    o[1] += AY[k];
-    o[2] += AZ[k];
-    o[3] += PH[k];
-  }
+  A.add_to(t, k0);
 }
 
 }  // namespace
 
 void points_double(Soft soft, const PointList& s, const TargetBlock& t) {
-  for (std::int64_t k0 = 0; k0 < t.nt; k0 += NL) {
+  for (std::int64_t k0 = 0; k0 < t.nt; k0 += TB) {
     if (soft == Soft::plummer)
-      points_block<Soft::plummer>(s, t, k0);
+      points_pass<Soft::plummer>(s, t, k0);
     else
-      points_block<Soft::spline>(s, t, k0);
+      points_pass<Soft::spline>(s, t, k0);
   }
 }
 
@@ -85,47 +119,34 @@ void points_double(Soft soft, const PointList& s, const TargetBlock& t) {
 //   a   = d (-M g3 + 3/2 tr(S) g5 - 15/2 (d.S.d) g7) + 3 g5 S.d,
 // d = x_i - c, g_k = (d^2 + e^2)^(-k/2), e^2 = max(eps_i^2, <eps_j^2>) (Plummer) or 0.
 void nodes_double(bool plummer, const NodeList& s, const TargetBlock& t) {
-  for (std::int64_t k0 = 0; k0 < t.nt; k0 += NL) {
-    double X[NL], Y[NL], Z[NL], E2[NL], AX[NL], AY[NL], AZ[NL], PH[NL];
-    for (int k = 0; k < NL; ++k) {
-      const std::int64_t i = std::min<std::int64_t>(k0 + k, t.nt - 1);
-      X[k] = t.pos[3 * i];
-      Y[k] = t.pos[3 * i + 1];
-      Z[k] = t.pos[3 * i + 2];
-      const double ei = t.eps[i];
-      E2[k] = ei * ei;
-      AX[k] = AY[k] = AZ[k] = PH[k] = 0;
-    }
+  for (std::int64_t k0 = 0; k0 < t.nt; k0 += TB) {
+    const Lanes T(t, k0);
+    vd E2[NV];
+    for (int v = 0; v < NV; ++v) E2[v] = T.e[v] * T.e[v];
+    Sums A{};
     for (std::int64_t j = 0; j < s.n; ++j) {
       const double nx = s.x[j], ny = s.y[j], nz = s.z[j], nm = s.m[j], ne2 = s.e2[j];
       const double sxx = s.sxx[j], syy = s.syy[j], szz = s.szz[j], sxy = s.sxy[j], sxz = s.sxz[j],
                    syz = s.syz[j], tr = s.tr[j];
-#pragma omp simd
-      for (int k = 0; k < NL; ++k) {
-        const double dx = X[k] - nx, dy = Y[k] - ny, dz = Z[k] - nz;
-        const double e2 = plummer ? std::max(E2[k], ne2) : 0.0;
-        const double r2 = dx * dx + dy * dy + dz * dz + e2;
-        const double g1 = 1.0 / std::sqrt(r2);
-        const double g2 = g1 * g1;
-        const double g3 = g1 * g2, g5 = g3 * g2, g7 = g5 * g2;
-        const double sdx = sxx * dx + sxy * dy + sxz * dz;
-        const double sdy = sxy * dx + syy * dy + syz * dz;
-        const double sdz = sxz * dx + syz * dy + szz * dz;
-        const double dsd = dx * sdx + dy * sdy + dz * sdz;
-        const double radial = -nm * g3 + 1.5 * tr * g5 - 7.5 * dsd * g7;
-        AX[k] += radial * dx + 3.0 * g5 * sdx;
-        AY[k] += radial * dy + 3.0 * g5 * sdy;
-        AZ[k] += radial * dz + 3.0 * g5 * sdz;
-        PH[k] += -nm * g1 + 0.5 * tr * g3 - 1.5 * dsd * g5;
+      for (int v = 0; v < NV; ++v) {
+        const vd dx = T.x[v] - nx, dy = T.y[v] - ny, dz = T.z[v] - nz;
+        const vd e2 = plummer ? (E2[v] < ne2 ? broadcast(ne2) : E2[v]) : vd{};
+        const vd r2 = dx * dx + dy * dy + dz * dz + e2;
+        const vd g1 = 1.0 / vsqrt(r2);
+        const vd g2 = g1 * g1;
+        const vd g3 = g1 * g2, g5 = g3 * g2, g7 = g5 * g2;
+        const vd sdx = sxx * dx + sxy * dy + sxz * dz;
+        const vd sdy = sxy * dx + syy * dy + syz * dz;
+        const vd sdz = sxz * dx + syz * dy + szz * dz;
+        const vd dsd = dx * sdx + dy * sdy + dz * sdz;
+        const vd radial = -nm * g3 + 1.5 * tr * g5 - 7.5 * dsd * g7;
+        A.ax[v] += radial * dx + 3.0 * g5 * sdx;
+        A.ay[v] += radial * dy + 3.0 * g5 * sdy;
+        A.az[v] += radial * dz + 3.0 * g5 * sdz;
+        A.ph[v] += -nm * g1 + 0.5 * tr * g3 - 1.5 * dsd * g5;
       }
     }
-    for (int k = 0; k < NL && k0 + k < t.nt; ++k) {
-      double* o = t.out + 4 * (k0 + k);
-      o[0] += AX[k];
-      o[1] += AY[k];
-      o[2] += AZ[k];
-      o[3] += PH[k];
-    }
+    A.add_to(t, k0);
   }
 }
 

@@ -36,7 +36,7 @@ inline void split(double d, float& hi, float& lo) {
 }
 
 struct Acc {  // double sums of one pass
-  vd ax[NV], ay[NV], az[NV], ph[NV];
+  vdf ax[NV], ay[NV], az[NV], ph[NV];
 };
 
 // Targets k0 .. k0 + TB (a short pass repeats its last target) in the frame.
@@ -124,10 +124,10 @@ void points_pass(const Frame& f, const PointList& s, const TargetBlock& t, std::
       }
     }
     for (int v = 0; v < NV; ++v) {
-      A.ax[v] += __builtin_convertvector(ax[v], vd);
-      A.ay[v] += __builtin_convertvector(ay[v], vd);
-      A.az[v] += __builtin_convertvector(az[v], vd);
-      A.ph[v] += __builtin_convertvector(ph[v], vd);
+      A.ax[v] += __builtin_convertvector(ax[v], vdf);
+      A.ay[v] += __builtin_convertvector(ay[v], vdf);
+      A.az[v] += __builtin_convertvector(az[v], vdf);
+      A.ph[v] += __builtin_convertvector(ph[v], vdf);
     }
   }
   store(f, t, k0, A);
@@ -184,10 +184,10 @@ void nodes_pass(bool plummer, const Frame& f, const NodeList& s, const TargetBlo
       }
     }
     for (int v = 0; v < NV; ++v) {
-      A.ax[v] += __builtin_convertvector(ax[v], vd);
-      A.ay[v] += __builtin_convertvector(ay[v], vd);
-      A.az[v] += __builtin_convertvector(az[v], vd);
-      A.ph[v] += __builtin_convertvector(ph[v], vd);
+      A.ax[v] += __builtin_convertvector(ax[v], vdf);
+      A.ay[v] += __builtin_convertvector(ay[v], vdf);
+      A.az[v] += __builtin_convertvector(az[v], vdf);
+      A.ph[v] += __builtin_convertvector(ph[v], vdf);
     }
   }
   store(f, t, k0, A);

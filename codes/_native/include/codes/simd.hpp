@@ -8,14 +8,16 @@
 // Everything here lives in namespace codes::CODES_ISA, so one process links
 // all the sets side by side (the dispatcher, dispatch.cpp, picks one).
 //
-// Double-precision loops are written as `#pragma omp simd` loops over a
-// fixed number of target lanes (lanes_d); GCC then keeps per-target sums in
-// registers and never reorders a sum, so every set gives the scalar path's
-// bits (the double sources are compiled with -ffp-contract=off). Mixed
-// precision uses GCC/Clang vector types of lanes_f floats and one hand
-// intrinsic per set, the reciprocal square root estimate (rsqrt_estimate).
+// Kernels are written on GCC/Clang vector types: vd (lanes_d doubles) and
+// vf (lanes_f floats), one register each. Lanes hold targets, so every
+// lane's sum runs in the scalar loop's order; with -ffp-contract=off (the
+// double sources) every set gives the scalar path's bits. The one hand
+// intrinsic per set is the float reciprocal square root estimate
+// (rsqrt_estimate); vsqrt is written lane by lane and GCC emits the
+// vector square root for it.
 #pragma once
 #include <cmath>
+#include <cstdint>
 
 #if !defined(CODES_ISA)
 #error "CODES_ISA must name the instruction set (set by CMakeLists.txt)"
@@ -36,18 +38,25 @@ namespace codes {
 namespace CODES_ISA {
 
 #if CODES_ISA_ID == CODES_ISA_AVX512
-constexpr int lanes_f = 16, lanes_d = 16;  // one zmm of floats; two of doubles
+constexpr int lanes_f = 16, lanes_d = 8;  // zmm
 #elif CODES_ISA_ID == CODES_ISA_AVX2
-constexpr int lanes_f = 8, lanes_d = 8;    // one ymm of floats; two of doubles
+constexpr int lanes_f = 8, lanes_d = 4;   // ymm
 #elif CODES_ISA_ID == CODES_ISA_NEON
-constexpr int lanes_f = 4, lanes_d = 4;    // one q register of floats; two of doubles
+constexpr int lanes_f = 4, lanes_d = 2;   // q registers
 #else
 constexpr int lanes_f = 1, lanes_d = 1;
 #endif
 
 typedef float vf __attribute__((vector_size(4 * lanes_f)));
-typedef double vd __attribute__((vector_size(8 * lanes_f)));  // lanes_f doubles
-typedef int vi __attribute__((vector_size(4 * lanes_f)));
+typedef double vd __attribute__((vector_size(8 * lanes_d)));
+typedef std::int64_t vl __attribute__((vector_size(8 * lanes_d)));  // masks of vd comparisons
+typedef double vdf __attribute__((vector_size(8 * lanes_f)));        // lanes_f doubles: float sums widened
+
+inline vd vsqrt(vd x) {
+  vd r;
+  for (int k = 0; k < lanes_d; ++k) r[k] = std::sqrt(x[k]);
+  return r;
+}
 
 // 1/sqrt(x) to at least 11 bits; callers refine with one Newton-Raphson step
 // y (3 - x y^2) / 2 to ~22 bits (the Phantom-GRAPE approach, Tanikawa et al.
@@ -73,6 +82,7 @@ inline vf rsqrt(vf x) {
 }
 
 inline vf broadcast(float x) { return vf{} + x; }
+inline vd broadcast(double x) { return vd{} + x; }
 
 }  // namespace CODES_ISA
 }  // namespace codes
