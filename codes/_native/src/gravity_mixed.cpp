@@ -20,6 +20,7 @@
 
 #include <algorithm>
 #include <cstdint>
+#include <vector>
 
 namespace codes {
 namespace CODES_ISA {
@@ -133,37 +134,45 @@ void points_pass(const Frame& f, const PointList& s, const TargetBlock& t, std::
   store(f, t, k0, A);
 }
 
-// Node sources: the expansion of gravity_double.cpp's nodes_double in the frame
+// Node sources in the frame, float32 structure of arrays, converted once
+// per call (all passes reuse them): x, y, z, m, e2, sxx, syy, szz, sxy, sxz, syz, tr.
+struct FloatNodes {
+  std::vector<float> c[12];
+  std::int64_t n = 0;
+  void fill(bool plummer, const Frame& f, const NodeList& s) {
+    n = s.n;
+    const double il = 1.0 / f.scale_l, im = 1.0 / f.scale_m, iq = im * il * il, il2 = il * il;
+    for (auto& v : c) v.resize(static_cast<std::size_t>(n));
+    const double cx = f.centre[0], cy = f.centre[1], cz = f.centre[2];
+    for (std::int64_t j = 0; j < n; ++j) {
+      c[0][j] = static_cast<float>((s.x[j] - cx) * il);
+      c[1][j] = static_cast<float>((s.y[j] - cy) * il);
+      c[2][j] = static_cast<float>((s.z[j] - cz) * il);
+      c[3][j] = static_cast<float>(s.m[j] * im);
+      c[4][j] = plummer ? static_cast<float>(s.e2[j] * il2) : 0.0f;
+    }
+    const double* q[7] = {s.sxx, s.syy, s.szz, s.sxy, s.sxz, s.syz, s.tr};
+    for (int k = 0; k < 7; ++k)
+      for (std::int64_t j = 0; j < n; ++j) c[5 + k][j] = static_cast<float>(q[k][j] * iq);
+  }
+};
+
+// The expansion of gravity_double.cpp's nodes_double in the frame
 // (S' = S / (M L^2), e2' = e2 / L^2).
-void nodes_pass(bool plummer, const Frame& f, const NodeList& s, const TargetBlock& t, std::int64_t k0) {
+void nodes_pass(bool plummer, const Frame& f, const FloatNodes& s, const TargetBlock& t, std::int64_t k0) {
   const Lanes T(f, t, k0);
   vf E2[NV];
   for (int v = 0; v < NV; ++v) E2[v] = plummer ? T.e[v] * T.e[v] : vf{};
   Acc A{};
-  const double il = 1.0 / f.scale_l, im = 1.0 / f.scale_m, iq = im * il * il;
-  float c[12][block];  // x, y, z, m, e2, sxx, syy, szz, sxy, sxz, syz, tr
+  const float* c[12];
+  for (int k = 0; k < 12; ++k) c[k] = s.c[k].data();
   for (std::int64_t j0 = 0; j0 < s.n; j0 += block) {
-    const int nb = static_cast<int>(std::min<std::int64_t>(block, s.n - j0));
-    for (int b = 0; b < nb; ++b) {
-      const std::int64_t j = j0 + b;
-      c[0][b] = static_cast<float>((s.x[j] - f.centre[0]) * il);
-      c[1][b] = static_cast<float>((s.y[j] - f.centre[1]) * il);
-      c[2][b] = static_cast<float>((s.z[j] - f.centre[2]) * il);
-      c[3][b] = static_cast<float>(s.m[j] * im);
-      c[4][b] = plummer ? static_cast<float>(s.e2[j] * il * il) : 0.0f;
-      c[5][b] = static_cast<float>(s.sxx[j] * iq);
-      c[6][b] = static_cast<float>(s.syy[j] * iq);
-      c[7][b] = static_cast<float>(s.szz[j] * iq);
-      c[8][b] = static_cast<float>(s.sxy[j] * iq);
-      c[9][b] = static_cast<float>(s.sxz[j] * iq);
-      c[10][b] = static_cast<float>(s.syz[j] * iq);
-      c[11][b] = static_cast<float>(s.tr[j] * iq);
-    }
+    const std::int64_t j1 = std::min<std::int64_t>(j0 + block, s.n);
     vf ax[NV] = {}, ay[NV] = {}, az[NV] = {}, ph[NV] = {};
-    for (int b = 0; b < nb; ++b) {
-      const float nx = c[0][b], ny = c[1][b], nz = c[2][b], nm = c[3][b], ne2 = c[4][b];
-      const float sxx = c[5][b], syy = c[6][b], szz = c[7][b], sxy = c[8][b], sxz = c[9][b],
-                  syz = c[10][b], tr = c[11][b];
+    for (std::int64_t j = j0; j < j1; ++j) {
+      const float nx = c[0][j], ny = c[1][j], nz = c[2][j], nm = c[3][j], ne2 = c[4][j];
+      const float sxx = c[5][j], syy = c[6][j], szz = c[7][j], sxy = c[8][j], sxz = c[9][j],
+                  syz = c[10][j], tr = c[11][j];
       for (int v = 0; v < NV; ++v) {
         const vf dx = T.x[v] - nx, dy = T.y[v] - ny, dz = T.z[v] - nz;
         const vf e2 = E2[v] > ne2 ? E2[v] : broadcast(ne2);
@@ -200,7 +209,9 @@ void points_mixed(const Frame& f, const PointList& s, const TargetBlock& t) {
 }
 
 void nodes_mixed(bool plummer, const Frame& f, const NodeList& s, const TargetBlock& t) {
-  for (std::int64_t k0 = 0; k0 < t.nt; k0 += TB) nodes_pass(plummer, f, s, t, k0);
+  thread_local FloatNodes fs;  // one buffer per thread, reused across calls
+  fs.fill(plummer, f, s);
+  for (std::int64_t k0 = 0; k0 < t.nt; k0 += TB) nodes_pass(plummer, f, fs, t, k0);
 }
 
 }  // namespace CODES_ISA

@@ -93,46 +93,87 @@ void radix_sort(std::vector<std::uint64_t>& key, std::vector<std::int64_t>& idx,
   }
 }
 
+// Pre-order node emission (top-down, one node per cell holding >= 2 children or
+// a leaf). Subtrees of at most `cutoff` slots below the root are built apart,
+// in parallel, and spliced in at their place: the arrays are the serial ones.
 struct Builder {
-  Tree& t;
+  const Tree& in;  // keys and box
+  Tree& out;       // node arrays
   int leaf_size;
+  std::int64_t cutoff = 0;                // 0: everything serial
+  const std::vector<Tree>* parts = nullptr;
+  std::size_t next_part = 0;
 
   // Depth of the smallest cell holding the sorted slots [b, e).
   int common_depth(std::int64_t b, std::int64_t e) const {
-    const std::uint64_t x = t.keys[b] ^ t.keys[e - 1];
+    const std::uint64_t x = in.keys[b] ^ in.keys[e - 1];
     if (x == 0) return key_bits;
     const int msb = 63 - __builtin_clzll(x);
     return key_bits - 1 - msb / 3;
   }
 
+  // The depth at which [b, e) splits into children, or -1 for a leaf.
+  int split_depth(std::int64_t b, std::int64_t e) const {
+    return (e - b <= leaf_size) ? -1 : common_depth(b, e);
+  }
+
+  // f(lo, hi) for the non-empty children of [b, e) split at depth d.
+  template <class F>
+  void for_children(std::int64_t b, std::int64_t e, int d, F&& f) const {
+    if (d < 0 || d >= key_bits) return;
+    const int s = 3 * (key_bits - 1 - d);
+    std::int64_t lo = b;
+    for (std::uint64_t digit = 0; digit < 8 && lo < e; ++digit) {
+      const std::int64_t hi = std::partition_point(
+          in.keys.begin() + lo, in.keys.begin() + e,
+          [s, digit](std::uint64_t key) { return ((key >> s) & 7ULL) <= digit; }) - in.keys.begin();
+      if (hi > lo) f(lo, hi);
+      lo = hi;
+    }
+  }
+
+  // The ranges built apart, in pre-order.
+  void collect(std::int64_t b, std::int64_t e, std::vector<std::pair<std::int64_t, std::int64_t>>& tasks) const {
+    if (e - b <= cutoff) {
+      tasks.emplace_back(b, e);
+      return;
+    }
+    for_children(b, e, split_depth(b, e), [&](std::int64_t lo, std::int64_t hi) { collect(lo, hi, tasks); });
+  }
+
+  void child(std::int64_t b, std::int64_t e) {
+    if (e - b > cutoff) {
+      emit(b, e);
+      return;
+    }
+    const Tree& p = (*parts)[next_part++];
+    const auto offset = static_cast<std::int64_t>(out.begin.size());
+    out.begin.insert(out.begin.end(), p.begin.begin(), p.begin.end());
+    out.end.insert(out.end.end(), p.end.begin(), p.end.end());
+    for (std::int64_t x : p.next) out.next.push_back(x + offset);
+    out.half.insert(out.half.end(), p.half.begin(), p.half.end());
+    out.depth.insert(out.depth.end(), p.depth.begin(), p.depth.end());
+    out.center.insert(out.center.end(), p.center.begin(), p.center.end());
+  }
+
   void emit(std::int64_t b, std::int64_t e) {
-    const int d = (e - b <= leaf_size) ? -1 : common_depth(b, e);
+    const int d = split_depth(b, e);
     // A leaf's cell is its smallest enclosing cell as well.
     const int depth = d < 0 ? common_depth(b, e) : d;
-    const std::int64_t node = static_cast<std::int64_t>(t.begin.size());
+    const std::int64_t node = static_cast<std::int64_t>(out.begin.size());
     const int shift = key_bits - depth;
-    const std::uint64_t k = t.keys[b];
-    const double cell = t.box_size / static_cast<double>(1ULL << depth);
+    const std::uint64_t k = in.keys[b];
+    const double cell = in.box_size / static_cast<double>(1ULL << depth);
     const std::uint64_t ic[3] = {compact3(k >> 2), compact3(k >> 1), compact3(k)};
-    t.begin.push_back(b);
-    t.end.push_back(e);
-    t.next.push_back(0);
-    t.half.push_back(0.5 * cell);
-    t.depth.push_back(depth);
+    out.begin.push_back(b);
+    out.end.push_back(e);
+    out.next.push_back(0);
+    out.half.push_back(0.5 * cell);
+    out.depth.push_back(depth);
     for (int a = 0; a < 3; ++a)
-      t.center.push_back(t.box_min[a] + (static_cast<double>(ic[a] >> shift) + 0.5) * cell);
-    if (d >= 0 && d < key_bits) {
-      const int s = 3 * (key_bits - 1 - d);
-      std::int64_t lo = b;
-      for (std::uint64_t digit = 0; digit < 8 && lo < e; ++digit) {
-        const std::int64_t hi = std::partition_point(
-            t.keys.begin() + lo, t.keys.begin() + e,
-            [s, digit](std::uint64_t key) { return ((key >> s) & 7ULL) <= digit; }) - t.keys.begin();
-        if (hi > lo) emit(lo, hi);
-        lo = hi;
-      }
-    }
-    t.next[node] = static_cast<std::int64_t>(t.begin.size());
+      out.center.push_back(in.box_min[a] + (static_cast<double>(ic[a] >> shift) + 0.5) * cell);
+    for_children(b, e, d, [&](std::int64_t lo, std::int64_t hi) { child(lo, hi); });
+    out.next[node] = static_cast<std::int64_t>(out.begin.size());
   }
 };
 
@@ -147,6 +188,7 @@ void build(std::int64_t n, const double* pos, int leaf_size, int threads, Tree& 
   threads = 1;
 #endif
   double lo[3] = {pos[0], pos[1], pos[2]}, hi[3] = {pos[0], pos[1], pos[2]};
+#pragma omp parallel for num_threads(threads) schedule(static) reduction(min : lo[:3]) reduction(max : hi[:3]) if (n >= min_parallel)
   for (std::int64_t i = 1; i < n; ++i)
     for (int a = 0; a < 3; ++a) {
       lo[a] = std::min(lo[a], pos[3 * i + a]);
@@ -188,7 +230,20 @@ void build(std::int64_t n, const double* pos, int leaf_size, int threads, Tree& 
   t.half.reserve(guess);
   t.depth.reserve(guess);
   t.center.reserve(3 * guess);
-  Builder{t, leaf_size}.emit(0, n);
+  if (threads > 1 && n >= min_parallel) {
+    // ~16 subtrees per thread, built in parallel (dynamic: their sizes differ)
+    Builder top{t, t, leaf_size, std::max<std::int64_t>(4096, n / (16 * threads))};
+    std::vector<std::pair<std::int64_t, std::int64_t>> tasks;
+    top.collect(0, n, tasks);
+    std::vector<Tree> parts(tasks.size());
+#pragma omp parallel for num_threads(threads) schedule(dynamic, 1)
+    for (std::size_t k = 0; k < tasks.size(); ++k)
+      Builder{t, parts[k], leaf_size}.emit(tasks[k].first, tasks[k].second);
+    top.parts = &parts;
+    top.child(0, n);
+  } else {
+    Builder{t, t, leaf_size}.emit(0, n);
+  }
 }
 
 void node_bounds(std::int64_t n_nodes, const std::int64_t* begin, const std::int64_t* end,
