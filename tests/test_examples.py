@@ -35,9 +35,20 @@ def test_plummer_tree_example_conserves_energy():
     assert _example("plummer_tree")["main"](n=1000, crossing_times=1.0) < 1e-3
 
 
+def test_galaxy_under_fast_in_a_bridge_exchanges_momentum_with_the_satellite():
+    out = _example("galaxy_flyby")["main"](n=400, t_end=5 * u.Myr)
+    from bridge.scenes.galaxy import UNITS
+
+    assert out["time"] == (5 * u.Myr).to_value(u.s) / UNITS.time_si  # FAST ends at the Bridge's end exactly
+    dp = np.linalg.norm(out["dp_galaxy"].value)
+    assert dp > 0  # the satellite pulls the galaxy
+    # two-way coupling: what the galaxy gains the satellite loses, up to the tree's force error
+    assert np.linalg.norm(out["dp_total"].value) < 0.2 * dp
+
+
 def test_every_example_is_tested():
     scripts = {p.stem for p in (ROOT / "examples").glob("*.py")}
-    assert scripts == {"kepler_bridge", "cluster_in_galaxy", "plummer_tree"}
+    assert scripts == {"kepler_bridge", "cluster_in_galaxy", "plummer_tree", "galaxy_flyby"}
 
 
 def test_cluster_scene_prints_the_summary_table(capsys):
@@ -81,12 +92,15 @@ def test_gravity_only_and_hydro_only_scenes_report_their_errors(capsys):
     assert "scene plummer" in out and "scene sod" in out and "L1 rho" in out and "scene sedov" in out
 
 
-def test_report_writes_a_work_precision_table(tmp_path, capsys):
+def test_report_writes_json_table_and_never_touches_docs_results_unless_asked(tmp_path, capsys, monkeypatch):
     from bridge.__main__ import main
 
-    assert main(["report", "evrard", "--n", "300", "--t-end", "0.125", "--out", str(tmp_path)]) == 0
-    table = (tmp_path / "report_evrard.md").read_text()
-    assert table.count("| fast |") == 9 and table.count("| ind |") == 9
+    monkeypatch.chdir(tmp_path)
+    assert main(["report", "explosion", "--n", "300", "--t-end", "0.125", "--grid", "step_factor=0.4,0.2",
+                 "cfl=0.3", "--repeats", "1"]) == 0
+    table = (tmp_path / "reports" / "report_explosion.md").read_text()  # the default: ./reports
+    assert table.count("| fast") == 2 and table.count("| ind") == 2 and "No independent solution" in table
+    assert not (tmp_path / "docs").exists()
 
 
 def test_command_line_refuses_bad_arguments(capsys):
