@@ -8,6 +8,9 @@ and update the hash here, with the reason.
 
 The hashes are those of this machine's compiled core (the kernels' instruction
 set enters the last bits; the thread count does not: checked with 1 and 2).
+Recorded on the AVX2 development machine with the default mixed-precision tree
+kernel; with every TreeField at kernel="double" (on any instruction set,
+CODES_SIMD=scalar included) the hashes recorded before issue 12 reproduce.
 Print the current ones with ``python tests/regression/test_state_hashes.py``.
 """
 
@@ -92,13 +95,13 @@ CASES = {
 
 EXPECTED = {
     "cluster_in_galaxy": "8bb43ae3dc1620a5",
-    "evrard-fast": "dccd1fed542f4982",
-    "evrard-ind": "dccd1fed542f4982",
-    "explosion-fast": "4480fda5212986f7",
-    "explosion-ind": "89d6ae6058489b86",
-    "galaxy-fast": "1340abe39c2eceb0",
-    "galaxy-ind": "49d00c1fbf41b30d",
-    "plummer": "32bac76f33844be6",
+    "evrard-fast": "4ef9f46fe8ad7b05",
+    "evrard-ind": "4ef9f46fe8ad7b05",
+    "explosion-fast": "524179ff9b1438c8",
+    "explosion-ind": "68699c9d4e7d3fcd",
+    "galaxy-fast": "0b3a0dd40bcc8a8a",
+    "galaxy-ind": "c89b5c8539245622",
+    "plummer": "3786ce5669a77324",
     "sedov": "9a157898716fe6e0",
     "sod": "7966bd5c417f5474",
 }
