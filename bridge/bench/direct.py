@@ -18,7 +18,7 @@ from codes._native import _core
 from codes.gravity import direct_field, direct_field_numpy
 from codes.ic import plummer
 
-from .machine import cpu_name
+from .machine import cpu_name, kernels_line
 
 __all__ = ["bench_direct", "measure_peak"]
 
@@ -61,8 +61,8 @@ def bench_direct(sizes=(10_000, 30_000), threads=(1, 2), numpy_targets: int = 20
     fpp = _core.direct_flops_per_pair
     peaks = {t: measure_peak(t) for t in threads}
     lines = [
-        f"machine: {cpu_name()}, {os.cpu_count()} logical CPUs; AVX-512 kernel: {_core.simd_available()}; "
-        f"OpenMP: {_core.openmp}",
+        f"machine: {cpu_name()}, {os.cpu_count()} logical CPUs; OpenMP: {_core.openmp}",
+        kernels_line(),
         f"flops per pair interaction: {fpp} (Plummer-softened acceleration + potential, every operation once)",
         "measured FMA peak: " + ", ".join(f"{t} thread(s) {peaks[t] / 1e9:.1f} GFLOP/s" for t in threads),
         "",
@@ -81,6 +81,8 @@ def bench_direct(sizes=(10_000, 30_000), threads=(1, 2), numpy_targets: int = 20
         for th in threads:
             t = _best(lambda: direct_field(x, x, m, eps, self_index=idx, threads=th), 3)
             rows.append(("direct C++", th, n * n / t))
+            t = _best(lambda: direct_field(x, x, m, eps, self_index=idx, threads=th, precision="mixed"), 3)
+            rows.append(("direct C++ mixed", th, n * n / t))
         rows += [("numpy (twin)", 1, r_np), ("rebound basic", 1, r_rb)]
         for name, th, rate in rows:
             gf = rate * fpp / 1e9

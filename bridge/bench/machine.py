@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import platform
 
-__all__ = ["cpu_name"]
+__all__ = ["cpu_name", "kernels_line"]
 
 
 def cpu_name() -> str:
@@ -17,3 +17,11 @@ def cpu_name() -> str:
     except OSError:
         pass
     return platform.processor() or platform.machine()
+
+
+def kernels_line() -> str:
+    """Which instruction set the compiled kernels run and why (codes._native.info())."""
+    from codes._native import info
+
+    i = info()
+    return f"kernels: {i['isa']} ({i['reason']}; CODES_SIMD forces one of {', '.join(i['usable'])})"

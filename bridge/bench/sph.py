@@ -22,7 +22,7 @@ import numpy as np
 from codes.hydro import SPH
 from codes.ic import lattice
 
-from .machine import cpu_name
+from .machine import cpu_name, kernels_line
 
 __all__ = ["bench_sph"]
 
@@ -72,6 +72,7 @@ def bench_sph(sides=(22, 46, 100), threads=(1, 2), seed: int = 7, repeats: int =
     lines = [
         f"machine: {cpu_name()}, {os.cpu_count()} logical CPUs; periodic unit box, perturbed sc lattice "
         f"(10% of the spacing, seed {seed}), cubic spline, 58 neighbours, u = 1",
+        kernels_line(),
         "",
         f"{'N':>8} {'thr':>3} {'full step s':>11} {'dens s':>7} {'force s':>7} {'lim s':>6} {'O(N) s':>7} "
         f"{'updates/s':>10} {'1% s':>8} {'1%/full':>7} {'0.1% s':>8} {'0.1%/full':>9} {'0.1% O(N) s':>11}",

@@ -32,7 +32,7 @@ from codes._native import _core
 from codes.gravity import TreeField, direct_field
 from codes.ic import plummer
 
-from .machine import cpu_name
+from .machine import cpu_name, kernels_line
 
 __all__ = ["bench_tree"]
 
@@ -87,8 +87,8 @@ def bench_tree(sizes=(10_000, 100_000, 1_000_000), thetas=(0.5, 0.7), threads: i
                max_rebound_n: int = 200_000) -> str:
     """The tree-gravity table (a string)."""
     lines = [
-        (f"machine: {cpu_name()}, {os.cpu_count()} logical CPUs; AVX-512 kernels: {_core.simd_available()}; "
-         f"threads: {threads}"),
+        f"machine: {cpu_name()}, {os.cpu_count()} logical CPUs; threads: {threads}",
+        kernels_line(),
         f"Plummer sphere (Henon units, seed 1), Plummer softening eps = {EPS}, quadrupole, group walk",
         "",
         f"{'N':>8} {'theta':>5} {'what':<28} {'seconds':>9} {'particles/s':>12} {'rms err':>9} {'p99 err':>9}  note",

@@ -78,8 +78,9 @@ class TreeGravity(ParticleGravityCode):
         Parameter("step_factor", 0.1, "C in dt = C sqrt(eps / |a|)", check=positive),
         Parameter("dt_max", None, "longest block step (an era); evolve needs it", dim=TIME, check=positive),
         Parameter("max_level", 30, "deepest block level: steps down to dt_max / 2**max_level", check=_max_level),
-        Parameter("kernel", "mixed", "interaction kernel: mixed (float32 node terms, ~1e-6 rounding), double, "
-                  "or scalar (portable)", choices=KERNELS),
+        Parameter("kernel", "mixed", "interaction kernel (the precision mode): mixed (float32 far-node terms, "
+                  "~1e-7 change of the force), double (float64, the same bits on every instruction set), "
+                  "scalar (double on the scalar set)", choices=KERNELS),
         Parameter("threads", 0, "OpenMP threads (0: OpenMP's default)", check=non_negative_int),
     ]
 

@@ -88,7 +88,7 @@ def test_compiled_kernels_match_the_numpy_twin(softening, quadrupole, rng):
     assert npn > 0 and npp > 0  # both kinds of interaction are exercised
 
 
-@pytest.mark.skipif(not _core.simd_available(), reason="the AVX-512 kernels need an AVX-512 CPU")
+@pytest.mark.skipif(not _core.simd_available(), reason="needs a vector instruction set (codes._native.info())")
 def test_simd_kernels_agree_with_the_scalar_kernel():
     x, m = sphere(20_000, seed=8)
     f = {k: TreeField(x, m, 1e-3, theta=0.6, kernel=k).field() for k in ("scalar", "double", "mixed")}
@@ -228,7 +228,7 @@ def test_one_and_two_particles():
     assert np.allclose(two.potential, [-2.0, -1.0], rtol=1e-15)
 
 
-@pytest.mark.skipif(not _core.simd_available(), reason="the mixed kernel needs an AVX-512 CPU")
+@pytest.mark.skipif(not _core.simd_available(), reason="needs a vector instruction set (codes._native.info())")
 def test_mixed_kernel_stays_finite_for_a_tiny_cluster_with_large_softening(rng):
     x = rng.random((3000, 3)) * 1e-20
     m = np.full(3000, 1 / 3000)

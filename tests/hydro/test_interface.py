@@ -1,4 +1,4 @@
-"""The FAST-facing interface of the SPH code (design.md sec. 2): kicks, exact end times,
+"""The FAST-facing interface of the SPH code (codes.interface.BlockStepHydro): kicks, exact end times,
 predicted positions, step levels and their rules, ceilings, injection ledger, counters."""
 
 import numpy as np

@@ -5,7 +5,7 @@
 
 namespace direct {
 
-// One softening law for every code (design.md section 2, lesson b).
+// One softening law for every code (docs/conventions.md).
 enum class Softening : int {
   // phi = -G m / sqrt(r^2 + eps^2)  (Plummer 1911; rebound's `softening`)
   plummer = 0,

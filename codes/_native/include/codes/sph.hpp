@@ -90,7 +90,7 @@ struct PredictParams {
   int threads = 0;
 };
 
-// Predict every particle to time t (design.md sec. 3, step 3; ASURA's
+// Predict every particle to time t (the drift of inactive particles, Saitoh & Makino 2010 sec. 3; ASURA's
 // predictors): with d = t - t0[j],
 //   x = x0 + v0 d + a d^2 / 2 (wrapped into the box), v = v0 + a d,
 //   u = u0 + dudt d, H = H0 exp(d divv / 3), rho = rho0 exp(-d divv),
