@@ -30,7 +30,7 @@ import numpy as np
 
 from codes import checks
 from codes.errors import ParameterError, ParticleError, StateError, TimeError, UnitError
-from codes.interface import Code, Field, GravityField, System, check_target_time, model_target_time
+from codes.interface import Code, CouplerEnergies, Field, GravityField, System, check_target_time, model_target_time
 from codes.timeline import Timeline
 from codes.units import (
     ACCELERATION,
@@ -74,7 +74,7 @@ def _is_physical(value) -> bool:
     return isinstance(value, u.Quantity) and value.unit.is_equivalent(u.s)
 
 
-class Bridge(System, GravityField):
+class Bridge(CouplerEnergies, System, GravityField):
     """Couple systems by kicks from their partners' fields on one global step.
 
     >>> b = Bridge(timestep=0.01)                       # doctest: +SKIP
@@ -323,14 +323,6 @@ class Bridge(System, GravityField):
                 rep.cross[key] = float(np.dot(m.system.masses * m.M, phi))
                 done.add(key)
         return rep
-
-    @property
-    def kinetic_energy(self):
-        return from_code(self.kinetic(), ENERGY, self.converter)
-
-    @property
-    def potential_energy(self):
-        return from_code(self.potential(), ENERGY, self.converter)
 
     def stop(self) -> None:
         """Stop every member system (AMUSE's bridge.stop())."""

@@ -57,10 +57,10 @@ import numpy as np
 from codes import checks
 from codes import timeline as tl
 from codes.errors import ParameterError, StateError, TimeError
-from codes.interface import (BlockStepGravity, BlockStepHydro, Field, GravityField, HydroCode, System,
-                             check_target_time, model_target_time)
+from codes.interface import (BlockStepGravity, BlockStepHydro, CouplerEnergies, Field, GravityField, HydroCode,
+                             System, check_target_time, model_target_time)
 from codes.particles import Particles
-from codes.units import ENERGY, TIME, from_code, to_code
+from codes.units import TIME, from_code, to_code
 
 __all__ = ["FAST", "FASTCounters", "INTEGRATORS"]
 
@@ -103,7 +103,7 @@ class _Members:
                 yield s, idx[sel] - sl.start, sel
 
 
-class FAST(System, GravityField):
+class FAST(CouplerEnergies, System, GravityField):
     """Asynchronous split integration of gravity and hydrodynamics (Saitoh & Makino 2010)."""
 
     def __init__(self, gravity, systems, *, dt_max: float, step_factor: float = 0.1, max_ratio_level: int = 10,
@@ -491,11 +491,3 @@ class FAST(System, GravityField):
         total = kinetic + thermal + W
         return {"kinetic": kinetic, "thermal": thermal, "potential": W, "injected": injected, "radiated": radiated,
                 "total": total, "budget": total - injected + radiated}
-
-    @property
-    def kinetic_energy(self):
-        return from_code(self.kinetic(), ENERGY, self.converter)
-
-    @property
-    def potential_energy(self):
-        return from_code(self.potential(), ENERGY, self.converter)

@@ -58,6 +58,7 @@ __all__ = [
     "BlockStepHydro",
     "check_target_time",
     "model_target_time",
+    "CouplerEnergies",
 ]
 
 
@@ -402,6 +403,20 @@ class HydroCode(Code, System):
     def thermal_energy(self):
 
         return from_code(self.thermal(), ENERGY, self.converter)
+
+
+class CouplerEnergies:
+    """The user layer's energies of a coupler (Bridge, FAST) from its array layer's kinetic() and potential()."""
+
+    converter = None
+
+    @property
+    def kinetic_energy(self):
+        return from_code(self.kinetic(), ENERGY, self.converter)
+
+    @property
+    def potential_energy(self):
+        return from_code(self.potential(), ENERGY, self.converter)
 
 
 # --------------------------------------------------------------------------- coupling protocols

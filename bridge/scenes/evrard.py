@@ -145,7 +145,7 @@ def _declare(name: str, what: str) -> Scene:
             *declared(build, ("cfl", "", "Courant factor of the hydro steps"),
                       ("step_factor", "", "gravity step factor C_g"), ("theta", "", "tree opening angle"),
                       ("eps", "N-body length", "gravitational softening"),
-                      ("dt_max", "N-body time", "longest step (outputs fall on its multiples)"))),
+                      ("dt_max", "N-body time", "longest step (eras end on its multiples)"))),
         run=functools.partial(run, name=name), table=tables,
         count=lambda n: len(evrard(n)),
         count_why="the Evrard sphere is a cubic lattice cut to the unit sphere, so only some counts exist"))

@@ -172,7 +172,7 @@ SCENE = register(Scene(
         *declared(build, ("cfl", "", "Courant factor of the hydro steps"),
                   ("step_factor", "", "gravity step factor C_g"), ("theta", "", "tree opening angle"),
                   ("eps", "kpc", "gravitational softening"),
-                  ("dt_max", "code time (4.71 Myr)", "longest step (outputs fall on its multiples)"),
+                  ("dt_max", "code time (4.71 Myr)", "longest step (eras end on its multiples)"),
                   ("sn_rate", "1 / Myr", "heating events per Myr"),
                   ("seed", "", "seed of the initial conditions (the heating's is seed + 1)"),
                   ("max_ratio_level", "", "a gas gravity step spans at most 2^this of its hydro steps")))))

@@ -60,3 +60,4 @@ def test_fast_is_a_field_partner_and_reports_quantities():
     np.testing.assert_allclose(f.field_at(pts).acceleration, ref.field_at(pts).acceleration,
                                rtol=tol("contract.oracle_rel"))
     assert len(f.particles) == 200 and f.kinetic() > 0 and f.potential() < 0
+    assert f.kinetic_energy.value == f.kinetic() and f.potential_energy.value == f.potential()
