@@ -176,27 +176,35 @@ def write(report: dict, out_dir: str = "reports") -> str:
     table = "\n".join(lines) + "\n"
     with open(base + ".md", "w") as f:
         f.write(table)
+    _plot(report, base)
+    return table
+
+
+def _plot(report: dict, base: str) -> None:
+    """report_SCENE.png: error against wall time, one panel per error, runs with their spread and the fronts."""
     try:
         import matplotlib
 
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
     except ImportError:
-        return table
-    fig, ax = plt.subplots(figsize=(6, 4))
-    for integrator, mark in (("fast", "o"), ("ind", "s")):
-        pts = [r for r in rows if r["integrator"] == integrator]
-        ax.errorbar([r["wall"] for r in pts], [r[key] for r in pts], xerr=[[r["wall"] - r["wall_min"] for r in pts],
-                    [r["wall_max"] - r["wall"] for r in pts]], fmt=mark, alpha=0.6, label=f"{integrator} runs")
-        fr = [rows[j] for j in report["fronts"][key][integrator]]
-        ax.plot([r["wall"] for r in fr], [r[key] for r in fr], "-", label=f"{integrator} Pareto front")
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel("wall time [s] (median, min-max)")
-    ax.set_ylabel(key.replace("_", " "))
-    ax.set_title(f"{scene}: error against run time")
-    ax.legend(fontsize=7)
+        return
+    rows, keys = report["rows"], list(report["fronts"])
+    fig, axes = plt.subplots(1, len(keys), figsize=(5.5 * len(keys), 4), squeeze=False)
+    for ax, key in zip(axes[0], keys, strict=True):
+        for integrator, mark in (("fast", "o"), ("ind", "s")):
+            pts = [r for r in rows if r["integrator"] == integrator]
+            ax.errorbar([r["wall"] for r in pts], [r[key] for r in pts],
+                        xerr=[[r["wall"] - r["wall_min"] for r in pts], [r["wall_max"] - r["wall"] for r in pts]],
+                        fmt=mark, alpha=0.5, label=f"{integrator} runs (wall min-max)")
+            fr = [rows[j] for j in report["fronts"][key][integrator]]
+            ax.plot([r["wall"] for r in fr], [r[key] for r in fr], "-" + mark, label=f"{integrator} Pareto front")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("wall time [s] (median of the repeats)")
+        ax.set_ylabel(key.replace("_", " "))
+        ax.legend(fontsize=7)
+    fig.suptitle(f"{report['scene']}: error against run time, N = {report['n']}, t = {report['t_end']}")
     fig.tight_layout()
-    fig.savefig(base + ".png", dpi=120)
+    fig.savefig(base + ".png", dpi=110)
     plt.close(fig)
-    return table
