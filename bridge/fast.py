@@ -191,7 +191,7 @@ class FAST(CouplerEnergies, System, GravityField):
 
     def _set_ceilings(self, idx: np.ndarray, level: np.ndarray) -> None:
         for s, local, sel in self._members.split(idx, hydro_only=True):
-            s.set_step_ceiling(local, self._dt / 2.0 ** level[sel])
+            s.set_step_ceiling(local, self._step(level[sel]))
 
     def _step(self, level) -> np.ndarray:
         """Step length of levels on the current ladder."""

@@ -46,9 +46,12 @@ def test_stepping_through_next_sync_time_is_the_same_run_bit_for_bit(integrator)
     # what the runner does between checkpoints: the same steps as one evolve
     a, ga, _ = _run("evrard", integrator, [0.8], 400)
     b, gb, _ = evrard.build("evrard", 400, integrator)
+    stops = []
     while b.time < 0.8:
         b.evolve(b.next_sync_time(0.8))
-    assert b.time == 0.8
+        stops.append(b.time)
+    # the era ends (multiples of dt_max = 1/16) up to the last stretch [0.75, 0.8], then the end itself
+    assert stops == [k / 16 for k in range(1, 13)] + [0.8]
     for f in ("position", "velocity", "u"):
         assert np.array_equal(ga.particles.raw(f), gb.particles.raw(f))
 
