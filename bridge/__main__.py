@@ -37,6 +37,7 @@ from pathlib import Path
 from codes.errors import ParameterError, SnapshotError
 
 from .bench import BENCHES
+from .bench.machine import provenance
 from .runner import EXIT_FAILED, EXIT_INTERRUPTED, Checkpointing, Interrupted, RunFailed, parse_every, \
     restart_arguments
 from .scenes import SCENES
@@ -155,17 +156,24 @@ def _run(scene, values: dict, **run_options) -> dict:
         line.close()
 
 
-def _run_fast(scene, values: dict, integrator: str, json_file, checkpoints=None, snapshots=None) -> list[dict]:
+def _run_fast(scene, values: dict, integrator: str, json_file, checkpoints=None, snapshots=None,
+              argv=None) -> list[dict]:
     """Run FAST and/or Ind and print the tables; ``checkpoints(integrator)`` gives each run's Checkpointing."""
     which = ("fast", "ind") if integrator == "both" else (integrator,)
     results = [_run(scene, values, integrator=i, checkpoint=None if checkpoints is None else checkpoints(i),
                     snapshots=None if snapshots is None else os.path.join(snapshots, i))
                for i in which]
     print(scene.table(results))
-    if json_file:
-        with open(json_file, "w") as f:
-            json.dump(results, f, indent=1)
+    _write_json(json_file, results, argv)
     return results
+
+
+def _write_json(json_file, results: list[dict], argv) -> None:
+    """``--json FILE``: the results, each with its provenance (command, machine, kernels, commit, date)."""
+    if json_file:
+        where = provenance(argv)
+        with open(json_file, "w") as f:
+            json.dump([{**r, "provenance": where} for r in results], f, indent=1)
 
 
 def _restart_fast(scene, args, parser) -> None:
@@ -188,9 +196,7 @@ def _restart_fast(scene, args, parser) -> None:
     ck = Checkpointing(Path(args.checkpoint or args.restart), every=every, restart=Path(args.restart), log=_log)
     result = _run(scene, stored, checkpoint=ck)
     print(scene.table([result]))
-    if args.json:
-        with open(args.json, "w") as f:
-            json.dump([result], f, indent=1)
+    _write_json(args.json, [result], args.argv)
 
 
 def _fast_command(scene, values: dict, args, parser) -> list[dict]:
@@ -207,7 +213,7 @@ def _fast_command(scene, values: dict, args, parser) -> list[dict]:
         path = Path(args.checkpoint or f"checkpoint_{scene.name}_{integrator}.h5")
         return Checkpointing(path, every=every, final=wanted, log=_log if wanted else lambda line: None)
 
-    return _run_fast(scene, values, args.integrator or "fast", args.json, checkpoints, args.snapshots)
+    return _run_fast(scene, values, args.integrator or "fast", args.json, checkpoints, args.snapshots, args.argv)
 
 
 def _given_n(scene, n, parser) -> int:
@@ -267,6 +273,7 @@ def _run_command(args, parser, fast_options: list[str]) -> int:
 def main(argv=None) -> int:
     parser, fast_options = _parser()
     args = parser.parse_args(argv)
+    args.argv = sys.argv[1:] if argv is None else list(argv)  # the command, stored with --json results
     if args.command == "bench":
         if args.sizes is not None and any(n <= 0 for n in args.sizes):
             parser.error("--sizes must be positive")

@@ -2,9 +2,14 @@
 
 from __future__ import annotations
 
+import datetime
+import os
 import platform
+import subprocess
+import sys
+from pathlib import Path
 
-__all__ = ["cpu_name", "kernels_line"]
+__all__ = ["cpu_name", "kernels_line", "provenance"]
 
 
 def cpu_name() -> str:
@@ -25,3 +30,34 @@ def kernels_line() -> str:
 
     i = info()
     return f"kernels: {i['isa']} ({i['reason']}; CODES_SIMD forces one of {', '.join(i['usable'])})"
+
+
+def _commit() -> str | None:
+    """The git commit the package runs from, with "+dirty" if its tree has changes; None outside git."""
+    root = Path(__file__).resolve().parents[2]
+    try:
+        head = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"], capture_output=True,
+                              text=True, timeout=10)
+        if head.returncode != 0:
+            return None
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return head.stdout.strip() + ("+dirty" if dirty else "")
+
+
+def provenance(argv: list[str] | None = None) -> dict:
+    """Where a stored result came from: the command, the machine, the kernels, the threads, the commit, the date.
+
+    Written into every ``--json`` result so that a number in docs/ names its command and machine.
+    """
+    from codes._native import info
+
+    i = info()
+    args = sys.argv[1:] if argv is None else list(argv)
+    return {"command": " ".join(["python -m bridge", *args]),
+            "machine": f"{cpu_name()}, {os.cpu_count()} CPUs, {platform.machine()}",
+            "kernels": i["isa"], "threads": int(os.environ.get("OMP_NUM_THREADS") or i["max_threads"]),
+            "commit": _commit(),
+            "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")}

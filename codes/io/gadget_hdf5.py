@@ -33,6 +33,15 @@ the file's time unit (length unit / velocity unit, as in GADGET), and
 ``Time_GYR`` (EAGLE's attribute) carries it in Gyr for pynbody, which
 otherwise derives the time from the cosmology.
 
+Multi-file snapshots (``comm=`` with more than one rank, under mpiexec): each rank writes its
+own particles to ``BASE.RANK.hdf5`` (``snap_000.hdf5`` -> ``snap_000.0.hdf5``, ``snap_000.1.hdf5``,
+...), GADGET-4's naming for ``NumFilesPerSnapshot`` > 1: ``NumPart_ThisFile`` counts the file,
+``NumPart_Total`` the snapshot (one Allreduce). pynbody (given ``snap_000``) and yt (given
+``snap_000.0.hdf5``) read the set as one snapshot, as does :func:`read_snapshot`. Every rank
+validates before any file is touched, and no rank renames its file into place until all have
+written theirs; each file carries the set's random ``set_token`` so that a set mixed from two
+writes (a crash between the ranks' renames) is refused on reading.
+
 File units (``units=``): ``"gadget"`` (default) is GADGET's customary
 kpc, 1e10 Msun, km/s, which yt assumes for every GADGET HDF5 file whatever the
 attributes say; values round-trip to within an ulp or two (one multiply out,
@@ -44,8 +53,11 @@ bit-identically; pynbody and h5py scripts read the attributes, yt then needs
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
+import re
+import secrets
 from dataclasses import dataclass, field
 from importlib import metadata as _importlib_metadata
 from pathlib import Path
@@ -166,8 +178,9 @@ def _unit_attrs(file_units: _FileUnits) -> dict:
 # --------------------------------------------------------------------------- writing
 
 
-def _staged_types(parts_by_type, converter, where: str):
-    """Validate the sets; return ({type: set}, converter) without touching any file."""
+def _staged_types(parts_by_type, converter, where: str, allow_empty: bool = False):
+    """Validate the sets; return ({type: set}, converter) without touching any file (``allow_empty``: one rank's
+    file of a multi-file set, which may hold nothing)."""
     if not hasattr(parts_by_type, "items"):
         raise SnapshotError(f"{where}: parts_by_type must map GADGET types (0 gas, 1 dm, 4 stars, or "
                             f"{sorted(PARTICLE_TYPES)}) to particle sets, got {type(parts_by_type).__name__}")
@@ -179,7 +192,7 @@ def _staged_types(parts_by_type, converter, where: str):
         if not isinstance(p, _ParticleView):
             raise SnapshotError(f"{where}: type {key!r} must be a codes.Particles set, got {type(p).__name__}")
         staged[t] = p
-    if not any(len(p) for p in staged.values()):
+    if not allow_empty and not any(len(p) for p in staged.values()):
         raise SnapshotError(f"{where}: no particles to write; give at least one non-empty set")
     if converter is None:
         convs = {p.converter for p in staged.values() if p.converter is not None}
@@ -247,6 +260,8 @@ def _datasets_of(t: int, p, converter: NBodyUnits, file_units: _FileUnits, where
 
 def _check_unique_ids(ids: list, where: str, code: str = "GADGET") -> None:
     """ids (one array per type) must be unique across all types, as ``code``'s ParticleIDs are."""
+    if not ids:
+        return
     ids = np.concatenate(ids)
     if len(np.unique(ids)) != len(ids):
         raise SnapshotError(f"{where}: particle ids repeat across types; {code} ParticleIDs are unique: "
@@ -276,7 +291,7 @@ def _scalar(value, dim: Dim, converter: NBodyUnits, file_units: _FileUnits, name
 
 
 def write_snapshot(path, parts_by_type, time, converter: NBodyUnits | None = None, *, units: str = "gadget",
-                   box_size=0.0, metadata: dict | None = None) -> Path:
+                   box_size=0.0, metadata: dict | None = None, comm=None) -> Path:
     """Write one GADGET-4/AREPO-layout HDF5 snapshot atomically; returns the path.
 
     ``parts_by_type`` maps GADGET types (0 gas, 1 dark matter, 4 stars; or the
@@ -286,11 +301,40 @@ def write_snapshot(path, parts_by_type, time, converter: NBodyUnits | None = Non
     the sets' own, when they share one). ``metadata``: JSON-serialisable dict,
     by convention with ``scene``, ``integrator`` and ``parameters``. Everything
     is validated before the file is touched; the previous file under ``path``
-    survives any failure.
+    survives any failure. ``comm`` (a :class:`codes.parallel.Comm` with more than one rank):
+    each rank passes its own particles and writes its file of a multi-file set (module
+    docstring); returns this rank's file.
     """
     final = as_path(path, "write_snapshot")
     where = f"write_snapshot({final.name})"
-    staged, converter = _staged_types(parts_by_type, converter, where)
+    return _write_part(final, parts_by_type, time, converter, units, box_size, metadata,
+                       comm if comm is not None and comm.size > 1 else None, where)
+
+
+def _part_path(final: Path, rank: int) -> Path:
+    """File ``rank`` of the multi-file set named ``final`` (``snap.hdf5`` -> ``snap.RANK.hdf5``, GADGET-4's naming)."""
+    stem = final.name[:-len(".hdf5")] if final.name.endswith(".hdf5") else final.name
+    return final.with_name(f"{stem}.{rank}.hdf5")
+
+
+def _agreed(comm, where: str, fn):
+    """Run ``fn`` on every rank; if it raised anywhere, raise everywhere (the rank's own error where it has one)."""
+    error = None
+    try:
+        out = fn()
+    except Exception as exc:  # noqa: BLE001 - re-raised below, on every rank
+        error = exc
+    failed = comm.allreduce("io", np.array([0 if error is None else comm.rank + 1], np.int64), "max")[0]
+    if error is not None:
+        raise error
+    if failed:
+        raise SnapshotError(f"{where}: rank {failed - 1} failed (its own error says why); no file was changed")
+    return out
+
+
+def _validated(final: Path, parts_by_type, time, converter, units, box_size, metadata, where: str, part: bool):
+    """Everything a file needs, checked; raises before anything is written."""
+    staged, converter = _staged_types(parts_by_type, converter, where, allow_empty=part)
     file_units = _FileUnits.choose(units, converter, where)
     if not final.parent.is_dir():
         raise SnapshotError(f"{where}: directory {final.parent} does not exist; create it first")
@@ -299,15 +343,32 @@ def write_snapshot(path, parts_by_type, time, converter: NBodyUnits | None = Non
     meta_json = _metadata_json(metadata, where)
     data = {t: _datasets_of(t, p, converter, file_units, where) for t, p in staged.items() if len(p)}
     _check_unique_ids([d["ParticleIDs"][0] for d in data.values()], where)
+    return staged, converter, file_units, t_file, box_file, meta_json, data
 
+
+def _write_part(final: Path, parts_by_type, time, converter, units, box_size, metadata, comm, where: str) -> Path:
+    """Validate, then write one file: the whole snapshot (``comm`` None) or this rank's file of a set (every rank
+    validates before any collective, so one rank's bad input raises on all of them with nothing written)."""
+    def check():
+        return _validated(final, parts_by_type, time, converter, units, box_size, metadata, where, comm is not None)
+
+    staged, converter, file_units, t_file, box_file, meta_json, data = (check() if comm is None
+                                                                         else _agreed(comm, where, check))
     counts = np.zeros(6, np.int64)
     for t, p in staged.items():
         counts[t] = len(p)
+    n_files, total, token = 1, counts, ""
+    if comm is not None:
+        n_files, final = comm.size, _part_path(final, comm.rank)
+        total = comm.allreduce("io", counts, "sum")
+        if not total.any():  # the same on every rank, so every rank raises
+            raise SnapshotError(f"{where}: no particles to write on any rank; give at least one non-empty set")
+        token = f"{int(comm.allreduce('io', np.array([secrets.randbits(62) if comm.rank == 0 else 0]), 'sum')[0]):x}"
     cosmology = {"Omega0": 0.0, "OmegaLambda": 0.0, "OmegaBaryon": 0.0, "HubbleParam": 1.0}
     header = {
-        "NumPart_ThisFile": counts.astype(np.int32), "NumPart_Total": (counts & 0xFFFFFFFF).astype(np.uint32),
-        "NumPart_Total_HighWord": (counts >> 32).astype(np.uint32), "MassTable": np.zeros(6),
-        "Time": t_file, "Redshift": 0.0, "BoxSize": box_file, "NumFilesPerSnapshot": np.int32(1),
+        "NumPart_ThisFile": counts.astype(np.int32), "NumPart_Total": (total & 0xFFFFFFFF).astype(np.uint32),
+        "NumPart_Total_HighWord": (total >> 32).astype(np.uint32), "MassTable": np.zeros(6),
+        "Time": t_file, "Redshift": 0.0, "BoxSize": box_file, "NumFilesPerSnapshot": np.int32(n_files),
         "Flag_Sfr": np.int32(0), "Flag_Cooling": np.int32(0), "Flag_StellarAge": np.int32(0),
         "Flag_Metals": np.int32(0), "Flag_Feedback": np.int32(0), "Flag_DoublePrecision": np.int32(1),
         "Flag_Entropy_ICs": np.int32(0),  # InternalEnergy holds u, not entropy
@@ -322,24 +383,32 @@ def write_snapshot(path, parts_by_type, time, converter: NBodyUnits | None = Non
         "converter_length_m": converter.length_si, "converter_time_s": converter.time_si,
         "converter_display": json.dumps([x.to_string() for x in converter.display]),
         "fields": json.dumps({str(t): list(p.fields) for t, p in staged.items() if len(p)}),
-        "metadata": meta_json,
+        "metadata": meta_json, "set_token": token,
     }
 
-    return _write_file(final, {"Header": header, "Parameters": parameters, _GROUP: ours}, data)
+    return _write_file(final, {"Header": header, "Parameters": parameters, _GROUP: ours}, data, comm, where)
 
 
-def _write_file(final: Path, groups: dict, data: dict) -> Path:
-    """Attribute-only ``groups`` and the ``PartType{t}`` datasets of ``data``, written atomically."""
-    with atomic_path(final) as tmp, h5py.File(tmp, "w") as f:
-        for group, attrs in groups.items():
-            g = f.create_group(group)
-            for k, v in attrs.items():
-                g.attrs[k] = v
-        for t, datasets in data.items():
-            g = f.create_group(f"PartType{t}")
-            for name, (arr, attrs) in datasets.items():
-                ds = g.create_dataset(name, data=arr)
-                ds.attrs.update(attrs)
+def _write_file(final: Path, groups: dict, data: dict, comm=None, where: str = "") -> Path:
+    """Attribute-only ``groups`` and the ``PartType{t}`` datasets of ``data``, written atomically; with ``comm``,
+    renamed into place only once every rank has written its file."""
+    def write(tmp: Path) -> None:
+        with h5py.File(tmp, "w") as f:
+            for group, attrs in groups.items():
+                g = f.create_group(group)
+                for k, v in attrs.items():
+                    g.attrs[k] = v
+            for t, datasets in data.items():
+                g = f.create_group(f"PartType{t}")
+                for name, (arr, attrs) in datasets.items():
+                    ds = g.create_dataset(name, data=arr)
+                    ds.attrs.update(attrs)
+
+    with contextlib.ExitStack() as stack:  # a failure on any rank leaves every rank's old file in place
+        if comm is None:
+            write(stack.enter_context(atomic_path(final)))
+        else:
+            _agreed(comm, where, lambda: write(stack.enter_context(atomic_path(final))))
     return final
 
 
@@ -354,26 +423,102 @@ def _attr(group, name: str, where: str):
                             "write it again with codes.io.write_snapshot") from None
 
 
-def read_snapshot(path) -> Snapshot:
+def read_snapshot(path, comm=None) -> Snapshot:
     """The particle sets, time, converter and metadata of a snapshot written by :func:`write_snapshot`.
 
     Values come back in the code units of the stored converter (bit-identical for
-    ``units="code"`` files). Raises :class:`SnapshotError` for a file that is not
-    HDF5, is truncated, comes from another layout version or lacks a dataset.
+    ``units="code"`` files). A multi-file set is read whole, given its base name
+    (``snap_000.hdf5`` or ``snap_000``) or any of its files; with ``comm`` of as many
+    ranks as files, each rank reads its own file. Raises :class:`SnapshotError` for a
+    file that is not HDF5, is truncated, comes from another layout version or lacks a
+    dataset, and for a set whose files do not belong together.
     """
     path = as_path(path, "read_snapshot")
     where = f"read_snapshot({path})"
-    if not path.is_file():
-        raise SnapshotError(f"{where}: no such file")
+    first = path if path.is_file() else _part_path(path, 0)
+    if not first.is_file():
+        raise SnapshotError(f"{where}: no such file (nor {first.name}, the first file of a multi-file set)")
+    head = _read_file(first, where)
+    n_files = head.n_files
+    if n_files == 1:
+        if first != path:
+            raise SnapshotError(f"{where}: no such file ({first.name} is a single-file snapshot: read it by name)")
+        return head.snapshot()
+    base = re.fullmatch(r"(.*)\.\d+\.hdf5", first.name)
+    if base is None:
+        raise SnapshotError(f"{where}: file {first.name} says it is one of {n_files} but is not named BASE.N.hdf5")
+    files = [first.with_name(f"{base.group(1)}.{k}.hdf5") for k in range(n_files)]
+    if comm is not None and comm.size > 1:
+        if comm.size != n_files:
+            raise SnapshotError(f"{where}: the set has {n_files} files and this run {comm.size} ranks; read it "
+                                f"with {n_files} ranks (each reads its file) or without comm (the whole set)")
+        files = files[comm.rank:comm.rank + 1]
+    missing = [f.name for f in files if not f.is_file()]
+    if missing:
+        raise SnapshotError(f"{where}: the set has {n_files} files and {', '.join(missing)} is missing; "
+                            "write the snapshot again")
+    parts = [head if f == first else _read_file(f, where) for f in files]
+    for q in parts:
+        if (q.token, q.n_files, q.total.tolist()) != (head.token, n_files, head.total.tolist()):
+            raise SnapshotError(f"{where}: {q.name} belongs to another write of this snapshot than {first.name} "
+                                "(set_token, NumFilesPerSnapshot or NumPart_Total differ: a write was interrupted); "
+                                "write the snapshot again")
+    if comm is None or comm.size == 1:
+        got = np.sum([q.counts for q in parts], axis=0)
+        if not np.array_equal(got, head.total):
+            raise SnapshotError(f"{where}: the files hold {got.tolist()} particles, NumPart_Total says "
+                                f"{head.total.tolist()}; a file is missing or incomplete: write the snapshot again")
+    snap = _File.joined(parts, where)
+    if comm is None or comm.size == 1:
+        _check_unique_ids([p.raw("id") for p in snap.particles.values() if "id" in p.fields], where)
+    return snap
+
+
+@dataclass
+class _File:
+    """One file as read: its header facts and its particles' fields by type, in code units."""
+
+    name: str
+    n_files: int
+    token: str
+    counts: np.ndarray
+    total: np.ndarray
+    values: dict  # {type: {field: array}}
+    fields: dict  # {type: [field names]}
+    rest: dict  # Snapshot's other arguments
+
+    def snapshot(self) -> Snapshot:
+        return _File.joined([self], self.name)
+
+    @staticmethod
+    def joined(parts: list, where: str) -> Snapshot:
+        """One Snapshot of the files' particles, concatenated type by type in file order."""
+        head = parts[0]
+        particles = {}
+        for t in sorted({t for q in parts for t in q.fields}):
+            have = [q for q in parts if t in q.fields]
+            names = have[0].fields[t]
+            if any(q.fields[t] != names for q in have):
+                raise SnapshotError(f"{where}: the files store different fields for PartType{t}; write it again")
+            n = int(sum(q.counts[t] for q in have))
+            values = {name: np.concatenate([q.values[t][name] for q in have]) for name in names}
+            try:
+                particles[t] = Particles(n, converter=head.rest["converter"], fields=names, **values)
+            except CodeError as exc:
+                raise SnapshotError(f"{where}: PartType{t}: {exc}") from None
+        return Snapshot(particles, **head.rest)
+
+
+def _read_file(path: Path, where: str) -> _File:
     try:
         with h5py.File(path, "r") as f:
-            return _read_open(f, where)
+            return _read_open(f, f"read_snapshot({path})", path.name)
     except OSError as exc:  # h5py's error for a file that is not (or no longer) valid HDF5
-        raise SnapshotError(f"{where}: not a readable HDF5 file, truncated or corrupt ({exc}); "
+        raise SnapshotError(f"{where}: {path.name} is not a readable HDF5 file, truncated or corrupt ({exc}); "
                             "write it again, or restore it from a copy") from None
 
 
-def _read_open(f: h5py.File, where: str) -> Snapshot:
+def _read_open(f: h5py.File, where: str, name: str) -> _File:
     if _GROUP not in f:
         raise SnapshotError(f"{where}: no /{_GROUP} group, so not written by codes.io.write_snapshot; "
                             "read foreign GADGET files with h5py, pynbody or yt")
@@ -402,7 +547,9 @@ def _read_open(f: h5py.File, where: str) -> Snapshot:
     def to_code_units(arr, dim):
         return arr if dim == DIMENSIONLESS else arr * (file_units.scale_si(dim) / converter.scale_si(dim))
 
-    particles = {}
+    total = (np.asarray(_attr(header, "NumPart_Total", where), dtype=np.int64)
+             + (np.asarray(_attr(header, "NumPart_Total_HighWord", where), dtype=np.int64) << 32))
+    by_type, names_by_type = {}, {}
     for key, names in fields.items():
         t = int(key)
         gname = f"PartType{t}"
@@ -428,14 +575,13 @@ def _read_open(f: h5py.File, where: str) -> Snapshot:
                                     f"says {shape}; the file is inconsistent: write it again")
             values[name] = (arr.astype(np.int64) if spec.dtype is np.int64
                             else to_code_units(arr, spec.dim) / _STORED.get(name, 1.0))
-        try:
-            particles[t] = Particles(n, converter=converter, fields=names, **values)
-        except CodeError as exc:
-            raise SnapshotError(f"{where}: {gname}: {exc}") from None
+        by_type[t], names_by_type[t] = values, names
     time_code = to_code_units(float(_attr(header, "Time", where)), TIME)
     box = float(_attr(header, "BoxSize", where))
     box_size = from_code(to_code_units(box, LENGTH), LENGTH, converter) if box > 0 else None
     if not math.isfinite(time_code):
         raise SnapshotError(f"{where}: /Header Time is not finite; the file is corrupt: write it again")
-    return Snapshot(particles, from_code(time_code, TIME, converter), time_code, converter, metadata, box_size,
-                    str(_attr(ours, "code_version", where)))
+    rest = {"time": from_code(time_code, TIME, converter), "code_time": time_code, "converter": converter,
+            "metadata": metadata, "box_size": box_size, "code_version": str(_attr(ours, "code_version", where))}
+    return _File(name, int(_attr(header, "NumFilesPerSnapshot", where)), str(ours.attrs.get("set_token", "")),
+                 counts, total, by_type, names_by_type, rest)

@@ -9,6 +9,7 @@ import json
 import sys
 import time
 
+from bridge.bench.machine import provenance
 from bridge.scenes import evrard as sc
 
 
@@ -29,6 +30,7 @@ def main(n: int = 30000, out_file: str = "evrard_30k.json") -> dict:
         out[integ] = {"hist": hist, "grav_psteps": c.gravity_particle_steps, "hydro_psteps": gas.counters.particle_steps,
                       "wall": c.seconds_total, "gravity_s": c.seconds_gravity, "hydro_s": c.seconds_hydro,
                       "n": len(gas.particles)}
+    out["provenance"] = provenance(sys.argv[1:]) | {"command": " ".join(["python", *sys.argv])}
     with open(out_file, "w") as f:
         json.dump(out, f, indent=1)
     return out

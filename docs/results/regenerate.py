@@ -1,0 +1,82 @@
+"""Every stored result in docs/results, with the command that makes it.
+
+    python docs/results/regenerate.py            list the jobs (name, minutes, page, command)
+    python docs/results/regenerate.py NAME ...   rerun those jobs (run from the repository root;
+                                                 nothing else should run on the machine)
+
+Each job writes its JSON (or markdown) next to this file; the pages named in PAGE quote its
+numbers. ``run --json`` stores the command, machine, kernels, threads, commit and date with
+every result (bridge/bench/machine.py ``provenance``), so a number in docs/ can be traced to
+the run that gave it. tests/test_docs.py checks that every stored result belongs to a job here.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parents[1]
+
+
+@dataclass(frozen=True)
+class Job:
+    outputs: tuple[str, ...]  # files it writes in docs/results
+    page: str  # the page that quotes it (docs/...)
+    minutes: float  # wall time on the 2-core development VM, quiet
+    argv: tuple[str, ...]  # after `python`
+
+    def command(self) -> str:
+        return "python " + " ".join(self.argv)
+
+
+def _run(*args: str, out: str) -> tuple[str, ...]:
+    return ("-m", "bridge", "run", *args, "--json", f"docs/results/{out}")
+
+
+JOBS = {
+    "default_run": Job(("default_run.json",), "docs/results/default_run.md", 1.0,
+                       _run("galaxy", "--integrator", "both", out="default_run.json")),
+    "galaxy_20k": Job(("galaxy_20k_t10.json",), "docs/results/galaxy.md", 2.5,
+                      _run("galaxy", "--n", "20000", "--integrator", "both", "--outputs", "8",
+                           out="galaxy_20k_t10.json")),
+    "galaxy_rate50": Job(("galaxy_6k_t10_rate50.json",), "docs/results/galaxy.md", 1.5,
+                         _run("galaxy", "--integrator", "both", "--set", "sn_rate=50", out="galaxy_6k_t10_rate50.json")),
+    "explosion_8k": Job(("explosion_8k_t5.json",), "docs/results/explosion.md", 8.0,
+                        _run("explosion", "--n", "8000", "--t-end", "5", "--integrator", "both", "--outputs", "10",
+                             out="explosion_8k_t5.json")),
+    **{f"explosion_eps{e}": Job((f"explosion_4k_t2_eps{e}.json",), "docs/results/explosion.md", 2.0,
+                                _run("explosion", "--n", "4000", "--t-end", "2", "--integrator", "both",
+                                     "--set", f"eps={e}", out=f"explosion_4k_t2_eps{e}.json"))
+       for e in ("0.02", "0.05", "0.1")},
+    "evrard_8k": Job(("evrard_8k_t1.1875.json",), "docs/results/evrard.md", 4.0,
+                     _run("evrard", "--n", "8000", "--t-end", "1.1875", "--integrator", "both", "--outputs", "19",
+                          out="evrard_8k_t1.1875.json")),
+    "evrard_30k": Job(("evrard_30k.json",), "docs/results/evrard.md", 12.0,
+                      ("docs/results/evrard_30k.py", "30000", "docs/results/evrard_30k.json")),
+    "report_evrard": Job(("report_evrard.json", "report_evrard.md", "report_evrard.png"), "docs/results/evrard.md",
+                         3.0, ("-m", "bridge", "report", "evrard", "--n", "2000", "--t-end", "0.8", "--grid",
+                               "step_factor=0.4,0.2,0.1,0.05", "cfl=0.3,0.15", "--repeats", "3",
+                               "--out", "docs/results")),
+}
+
+
+def main(names: list[str]) -> int:
+    if not names:
+        for name, job in JOBS.items():
+            print(f"{name:18s} {job.minutes:5.1f} min  {job.page:30s} {job.command()}")
+        return 0
+    unknown = [n for n in names if n not in JOBS]
+    if unknown:
+        print(f"no such job: {', '.join(unknown)}; choose from {', '.join(JOBS)}", file=sys.stderr)
+        return 2
+    for name in names:
+        print(f"== {name}: {JOBS[name].command()}", flush=True)
+        subprocess.run([sys.executable, *JOBS[name].argv], cwd=ROOT, check=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

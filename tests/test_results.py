@@ -1,0 +1,46 @@
+"""Every stored result in docs/results belongs to a command (docs/results/regenerate.py) that names its machine."""
+
+import json
+import runpy
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "docs" / "results"
+JOBS = runpy.run_path(str(RESULTS / "regenerate.py"))["JOBS"]
+
+
+def test_every_stored_result_is_the_output_of_a_job_and_every_output_is_stored():
+    stored = {p.name for p in RESULTS.iterdir() if p.suffix in (".json", ".png")}
+    made = {o for job in JOBS.values() for o in job.outputs}
+    assert stored - made == set(), "results no job makes (add a job to docs/results/regenerate.py or remove them)"
+    missing = {o for o in made if not (RESULTS / o).exists()}
+    assert missing == set(), "jobs whose output is not stored: run `python docs/results/regenerate.py NAME`"
+
+
+def test_every_job_output_is_quoted_by_its_page_and_names_its_command_and_machine():
+    for name, job in JOBS.items():
+        page = (ROOT / job.page).read_text()
+        for out in job.outputs:
+            assert out in page, f"{job.page} does not cite {out} ({name})"
+            if not out.endswith(".json"):
+                continue
+            data = json.loads((RESULTS / out).read_text())
+            runs = data if isinstance(data, list) else [data]
+            for run in runs:
+                where = run.get("provenance") or {"machine": run.get("machine")}
+                assert where["machine"], f"{out}: no machine"
+                if "command" in where and job.argv[:2] == ("-m", "bridge"):
+                    assert where["command"] == "python -m bridge " + " ".join(job.argv[2:]), (name, where)
+
+
+def test_run_json_stores_the_command_machine_kernels_and_commit(tmp_path, monkeypatch):
+    from bridge.__main__ import main
+
+    monkeypatch.chdir(tmp_path)
+    argv = ["run", "evrard", "--n", "300", "--t-end", "0.0625", "--json", "out.json"]
+    assert main(argv) == 0
+    (run,) = json.loads((tmp_path / "out.json").read_text())
+    where = run["provenance"]
+    assert where["command"] == "python -m bridge " + " ".join(argv)
+    assert where["machine"] and where["kernels"] in ("scalar", "avx2", "avx512", "neon") and where["threads"] >= 1
+    assert set(where) == {"command", "machine", "kernels", "threads", "commit", "date"}
