@@ -1,4 +1,5 @@
-"""Running under MPI (mpi4py): the communicator with counters, domain decomposition, distributed gravity.
+"""Running under MPI (mpi4py): the communicator with counters, domain decomposition, distributed gravity,
+SPH halos.
 
 The foundation of the distributed codes (docs/parallel.md): SPMD under
 ``mpiexec``; with one rank or without mpi4py everything is the serial path.
@@ -7,5 +8,7 @@ The foundation of the distributed codes (docs/parallel.md): SPMD under
 from .comm import Comm, PhaseCounters, world
 from .decompose import BITS, Decomposition, morton_keys
 from .gravity import ring_direct_field
+from .halos import Halo, build_halo
 
-__all__ = ["Comm", "PhaseCounters", "world", "Decomposition", "morton_keys", "BITS", "ring_direct_field"]
+__all__ = ["Comm", "PhaseCounters", "world", "Decomposition", "morton_keys", "BITS", "ring_direct_field", "Halo",
+           "build_halo"]
