@@ -4,7 +4,12 @@
     python -m bridge run --list           # the scenes, one line each: what each is and the codes it builds
     python -m bridge run SCENE [--n N] [--t-end T] [--outputs K] [--set NAME=VALUE ...] [...]
                                           # options and --set names of each scene: python -m bridge run --help
-    python -m bridge report SCENE [--n N] [--t-end T] [--out DIR]   # FAST scenes: error against run time
+    python -m bridge report sod|sedov|evrard [--resolutions R1,R2] [--variants V1,V2] [--out DIR]
+                                          # hydro: error against run time per SPH formulation and resolution
+    python -m bridge report SCENE --integrators [--n N] [--t-end T] [--grid ...] [--out DIR]
+                                          # FAST scenes: error against run time, FAST against Ind
+                                          # (explosion and galaxy have only this sweep; --integrators implied)
+    python -m bridge figures sod|kh       # the Sod and Kelvin-Helmholtz figures of docs/sph.md (--out DIR)
     python -m bridge bench direct         # direct-summation benchmark table
     python -m bridge bench tree           # tree gravity vs pytreegrav and rebound (--sizes 1e4,1e5 --thetas 0.7)
     python -m bridge bench sph            # SPH density + force step table (--sizes 1e4,1e5)
@@ -109,14 +114,32 @@ def _parser() -> tuple[argparse.ArgumentParser, list[str]]:
         fast.add_argument("--restart", default=None, metavar="FILE",
                           help="continue the run stored in this checkpoint (to its t_end, or --t-end)"),
     ]
-    rep = sub.add_parser("report", help="work-precision sweep of a FAST scene (FAST and Ind)")
-    rep.add_argument("scene", choices=fast_names)
-    rep.add_argument("--n", type=int, default=2000, help="particles (default 2000)")
-    rep.add_argument("--t-end", type=float, default=0.8, help="end time (default 0.8: the Evrard reference time)")
+    from .report import HYDRO
+    from .variants import VARIANTS
+
+    rep = sub.add_parser("report", help="error against run time: SPH formulations x resolution (sod, sedov, "
+                         "evrard), or FAST against Ind (FAST scenes, --integrators)")
+    rep.add_argument("scene", choices=list(HYDRO) + [n for n in fast_names if n not in HYDRO])
+    rep.add_argument("--integrators", action="store_true",
+                     help="the FAST-against-Ind sweep of a FAST scene (implied for explosion and galaxy)")
+    rep.add_argument("--resolutions", type=lambda s: [int(float(v)) for v in s.split(",")], default=None,
+                     help="hydro sweep: comma-separated resolutions (sod: n_left 16,24,32; sedov: lattice side "
+                          "16,24,32; evrard: particles 1000,2000,4000)")
+    rep.add_argument("--variants", type=lambda s: s.split(","), default=None,
+                     help=f"hydro sweep: comma-separated SPH variants (default all: {','.join(VARIANTS)}); one this "
+                          "build cannot run is listed as not available")
+    rep.add_argument("--n", type=int, default=None, help="FAST sweep: particles (default 2000)")
+    rep.add_argument("--t-end", type=float, default=None,
+                     help="end time (hydro: sod 0.2, sedov 0.1, evrard 0.8; FAST sweep: 0.8, the Evrard reference "
+                          "time)")
     rep.add_argument("--grid", nargs="+", default=None, metavar="NAME=V1,V2",
-                     help="accuracy settings to cross (default step_factor=0.4,0.2,0.1,0.05 cfl=0.3,0.15)")
+                     help="FAST sweep: accuracy settings to cross (default step_factor=0.4,0.2,0.1,0.05 cfl=0.3,0.15)")
     rep.add_argument("--repeats", type=int, default=3, help="timings per setting; the median is shown (default 3)")
     rep.add_argument("--out", default="reports", help="directory for the JSON, table and plot (default ./reports; "
+                     "docs/results only when asked)")
+    fig = sub.add_parser("figures", help="the Sod or Kelvin-Helmholtz figure of docs/sph.md, with its JSON")
+    fig.add_argument("which", choices=["sod", "kh"])
+    fig.add_argument("--out", default="reports", help="directory for the PNG and JSON (default ./reports; "
                      "docs/results only when asked)")
     bench = sub.add_parser("bench", help="run a benchmark")
     bench.add_argument("name", choices=list(BENCHES))
@@ -281,14 +304,11 @@ def main(argv=None) -> int:
         print(BENCHES[args.name](**kwargs))
         return 0
     if args.command == "report":
-        from .report import analyse, sweep, write
+        return _report(args, parser)
+    if args.command == "figures":
+        from .figures import FIGURES
 
-        if args.n <= 0 or not (math.isfinite(args.t_end) and args.t_end > 0):
-            parser.error("--n and --t-end must be finite and > 0")
-        if args.repeats < 1:
-            parser.error("--repeats must be >= 1")
-        grid = None if args.grid is None else _parse_grid(parser, args.grid)
-        print(write(analyse(sweep(args.scene, args.n, args.t_end, grid, args.repeats)), args.out))
+        print(FIGURES[args.which](args.out))
         return 0
     if args.command is None:
         d = dict(DEFAULT)
@@ -298,6 +318,42 @@ def main(argv=None) -> int:
         _run_fast(scene, {p.name: p.default for p in scene.options} | d, integrator, None)
         return 0
     return _run_command(args, parser, fast_options)
+
+
+def _report(args, parser) -> int:
+    """``python -m bridge report ...``: the hydro sweep, or FAST against Ind (--integrators)."""
+    from .report import HYDRO, analyse, analyse_hydro, sweep, sweep_hydro, write, write_hydro
+    from .scenes import SCENES
+
+    if args.t_end is not None and not (math.isfinite(args.t_end) and args.t_end > 0):
+        parser.error("--n and --t-end must be finite and > 0")
+    if args.repeats < 1:
+        parser.error("--repeats must be >= 1")
+    hydro = args.scene in HYDRO and not args.integrators
+    if args.integrators and not SCENES[args.scene].fast:
+        parser.error(f"--integrators: scene {args.scene} is not a FAST scene; its report sweeps the SPH variants")
+    if hydro:
+        if args.n is not None or args.grid is not None:
+            parser.error("--n and --grid are for the FAST-against-Ind sweep (--integrators); the hydro sweep takes "
+                         "--resolutions")
+        if args.resolutions is not None and any(r <= 0 for r in args.resolutions):
+            parser.error("--resolutions must be > 0")
+        try:
+            rep = sweep_hydro(args.scene, args.resolutions, args.variants, args.t_end, args.repeats)
+        except ValueError as exc:
+            parser.error(str(exc))
+        print(write_hydro(analyse_hydro(rep), args.out))
+        return 0
+    if args.resolutions is not None or args.variants is not None:
+        parser.error("--resolutions and --variants are for the hydro sweep (report sod|sedov|evrard without "
+                     "--integrators)")
+    n = 2000 if args.n is None else args.n
+    t_end = 0.8 if args.t_end is None else args.t_end
+    if n <= 0:
+        parser.error("--n and --t-end must be finite and > 0")
+    grid = None if args.grid is None else _parse_grid(parser, args.grid)
+    print(write(analyse(sweep(args.scene, n, t_end, grid, args.repeats)), args.out))
+    return 0
 
 
 def _parse_grid(parser, items) -> dict:

@@ -24,18 +24,21 @@ asked for with ``--out docs/results``.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import json
 import os
 import platform
 import statistics
+import time
 
 import numpy as np
 
 from .bench.machine import cpu_name
 from .scenes import SCENES
 
-__all__ = ["GRID", "REFERENCE_SHELLS", "FLOOR_RATIO", "sweep", "analyse", "write", "profile_error"]
+__all__ = ["GRID", "HYDRO", "REFERENCE_SHELLS", "FLOOR_RATIO", "sweep", "analyse", "write", "profile_error",
+           "sweep_hydro", "analyse_hydro", "write_hydro"]
 
 GRID = {"step_factor": (0.4, 0.2, 0.1, 0.05), "cfl": (0.3, 0.15)}
 REFERENCE_SHELLS = 2000
@@ -150,7 +153,7 @@ def write(report: dict, out_dir: str = "reports") -> str:
     ref = report["reference"]
     names = list(report["grid"])
     lines = [f"# Work-precision: {scene}", "",
-             f"`python -m bridge report {scene} --n {report['n']} --t-end {report['t_end']} --grid {grid} "
+             f"`python -m bridge report {scene}{' --integrators' if scene in HYDRO else ''} --n {report['n']} --t-end {report['t_end']} --grid {grid} "
              f"--repeats {report['repeats']}` on {report['machine']}. Wall time: median of {report['repeats']} runs "
              "(min-max). "
              + (f"Reference error: mean abs(dlog10 rho) over log bins 0.03 < r < 0.8 against the {ref}. "
@@ -205,6 +208,189 @@ def _plot(report: dict, base: str) -> None:
         ax.set_ylabel(key.replace("_", " "))
         ax.legend(fontsize=7)
     fig.suptitle(f"{report['scene']}: error against run time, N = {report['n']}, t = {report['t_end']}")
+    fig.tight_layout()
+    fig.savefig(base + ".png", dpi=110)
+    plt.close(fig)
+
+
+# ---------------------------------------------------------------- hydro: resolution x formulation
+#
+# ``python -m bridge report sod|sedov|evrard``: each formulation variant of the SPH
+# code (bridge/variants.py; a variant this build cannot run is listed as not
+# available and skipped) at each resolution, errors against the exact or
+# independent solution and the wall time (median and spread of ``repeats`` runs).
+
+
+def _sod_run(n_left: int, params: dict, t_end: float) -> dict:
+    from .scenes import sod
+
+    code, x0, _ = sod.run_tube(n_left, 1.4, t_end=t_end, **params)
+    rho, v, p = sod.l1_errors(code, x0, 1.4, t=t_end)
+    return {"N": len(code.particles), "h": 1.0 / n_left, "L1 rho": float(rho), "L1 v": float(v), "L1 P": float(p)}
+
+
+def _sedov_run(n: int, params: dict, t_end: float) -> dict:
+    from codes.analytic import sedov as similarity
+
+    from .scenes import sedov
+
+    sol = similarity(5.0 / 3.0)
+    code, centre, e0 = sedov.blast(n, **params)
+    dr, l1, _ = sedov.measure(code, centre, e0, t_end, sol)
+    peak = sedov.peak_density(code, centre, t_end, sol)
+    return {"N": len(code.particles), "h": sedov.BOX / n, "shock radius": float(abs(dr)),
+            "peak density": abs(1.0 - peak / 4.0), "L1 rho": float(l1), "peak": peak}
+
+
+@functools.lru_cache(maxsize=4)
+def _evrard_reference(t_end: float):
+    return _reference("evrard", t_end)
+
+
+def _evrard_run(n: int, params: dict, t_end: float) -> dict:
+    from .scenes import evrard
+
+    system, gas, _ = evrard.build("evrard", n, "fast", sph=params)
+    system.evolve(t_end)
+    ref = _evrard_reference(t_end)
+    return {"N": len(gas.particles), "h": len(gas.particles) ** (-1 / 3), "profile": profile_error(gas.positions, gas.particles.raw("rho"), ref)}
+
+
+HYDRO = {
+    "sod": {"run": _sod_run, "resolutions": (16, 24, 32), "t_end": 0.2, "errors": ("L1 rho", "L1 v", "L1 P"),
+            "resolution": "n_left (particles across the left unit length)",
+            "reference": "exact Riemann solution (codes/analytic/riemann.py), L1 on 0.6 < x < 1.4"},
+    "sedov": {"run": _sedov_run, "resolutions": (16, 24, 32), "t_end": 0.1,
+              "errors": ("shock radius", "peak density", "L1 rho"), "resolution": "n (lattice of n^3)",
+              "reference": "Sedov-Taylor similarity solution (codes/analytic/sedov.py): |dR/R|, |1 - rho_peak/4|, "
+                           "density L1 / 4 inside 1.2 R"},
+    "evrard": {"run": _evrard_run, "resolutions": (1000, 2000, 4000), "t_end": 0.8, "errors": ("profile",),
+               "resolution": "n (particles asked for)",
+               "reference": f"1D Lagrangian solution, {REFERENCE_SHELLS} shells (codes/reference/lagrangian1d.py): "
+                            "mean abs(dlog10 rho) over log bins 0.03 < r < 0.8"},
+}
+"""The hydro report's scenes: run(resolution, SPH parameters, t_end) -> N, the particle spacing h (sod: the
+left state's along the tube, whose cross-section is fixed; sedov: the lattice's; evrard: N^(-1/3)) and the
+errors; the default resolutions and the error keys."""
+
+
+def sweep_hydro(scene: str, resolutions=None, variants=None, t_end: float | None = None, repeats: int = 3,
+                code_class=None) -> dict:
+    """Each available variant at each resolution, ``repeats`` timings each: the hydro report's raw numbers."""
+    from .variants import VARIANTS, available
+
+    if scene not in HYDRO:
+        raise ValueError(f"no hydro report for {scene!r}; choose from {list(HYDRO)}")
+    if repeats < 1:
+        raise ValueError("repeats must be >= 1")
+    case = HYDRO[scene]
+    resolutions = tuple(case["resolutions"] if resolutions is None else resolutions)
+    t_end = case["t_end"] if t_end is None else t_end
+    rows, unavailable = [], {}
+    for name, (params, why) in available(variants, code_class).items():
+        if params is None:
+            unavailable[name] = why
+            continue
+        for res in resolutions:
+            walls, out = [], None
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                out = case["run"](res, params, t_end)
+                walls.append(time.perf_counter() - t0)
+            rows.append({"variant": name, "resolution": res, **out, "wall": statistics.median(walls),
+                         "wall_min": min(walls), "wall_max": max(walls)})
+    return {"scene": scene, "kind": "hydro", "t_end": t_end, "resolutions": list(resolutions), "repeats": repeats,
+            "variants": {n: VARIANTS[n] for n in (VARIANTS if variants is None else variants)},
+            "unavailable": unavailable, "errors": list(case["errors"]), "reference": case["reference"],
+            "resolution": case["resolution"], "machine": f"{cpu_name()}, {os.cpu_count()} CPUs, {platform.machine()}",
+            "rows": rows}
+
+
+def analyse_hydro(report: dict) -> dict:
+    """Observed orders and floors along the resolution per variant, and the Pareto front of each error.
+
+    The order between successive resolutions is p = ln(e_1/e_2) / ln(h_1/h_2) (h: the row's particle
+    spacing); an error whose fall per halving of h, 2^p, is below FLOOR_RATIO is at a floor (labelled)."""
+    rows = report["rows"]
+    for r in rows:
+        r["order"], r["floor"] = {}, []
+    for name in {r["variant"] for r in rows}:
+        line = sorted((r for r in rows if r["variant"] == name), key=lambda r: -r["h"])
+        for a, b in itertools.pairwise(line):
+            for key in report["errors"]:
+                p = float(np.log(a[key] / b[key]) / np.log(a["h"] / b["h"]))
+                b["order"][key] = p
+                if 2.0**p < FLOOR_RATIO:
+                    b["floor"].append(key)
+    report["fronts"] = {key: [rows.index(r) for r in _front(rows, key)] for key in report["errors"]}
+    return report
+
+
+def write_hydro(report: dict, out_dir: str = "reports") -> str:
+    """hydro_SCENE.json, .md (returned) and .png (with matplotlib) in ``out_dir``."""
+    os.makedirs(out_dir, exist_ok=True)
+    scene, rows, keys = report["scene"], report["rows"], report["errors"]
+    base = os.path.join(out_dir, f"hydro_{scene}")
+    with open(base + ".json", "w") as f:
+        json.dump(report, f, indent=1)
+    variants = ",".join(report["variants"])
+    lines = [f"# Error against run time: {scene}, by SPH formulation", "",
+             f"`python -m bridge report {scene} --resolutions {','.join(str(v) for v in report['resolutions'])} "
+             f"--variants {variants} --t-end {report['t_end']} --repeats {report['repeats']}` on "
+             f"{report['machine']}. Errors at t = {report['t_end']} against the {report['reference']}; resolution: "
+             f"{report['resolution']}. Wall time: median of {report['repeats']} runs (min-max). 'order': observed "
+             f"order against the previous resolution (in the particle spacing h); 'floor': the error fell by less than "
+             f"{FLOOR_RATIO}x per halving of h. * marks a run on the Pareto front of the first error (no faster run "
+             "of any variant has a lower error): the runs to pick from.", ""]
+    cols = ["variant", "resolution", "N"] + keys + ["wall s (min-max)", "order", "floor"]
+    lines += ["| " + " | ".join(cols) + " |", "|---" * len(cols) + "|"]
+    front = set(report["fronts"][keys[0]])
+    for j, r in enumerate(rows):
+        order = ", ".join(f"{k} {r['order'][k]:.2f}" for k in keys if k in r["order"]) or "-"
+        cells = [r["variant"] + (" *" if j in front else ""), str(r["resolution"]), str(r["N"])] + \
+            [f"{r[k]:.3e}" for k in keys] + [f"{r['wall']:.2f} ({r['wall_min']:.2f}-{r['wall_max']:.2f})", order,
+                                            ", ".join(r["floor"]) or "-"]
+        lines.append("| " + " | ".join(cells) + " |")
+    for name, why in report["unavailable"].items():
+        lines.append("")
+        lines.append(f"{name}: {why}; not run.")
+    table = "\n".join(lines) + "\n"
+    with open(base + ".md", "w") as f:
+        f.write(table)
+    _plot_hydro(report, base)
+    return table
+
+
+def _plot_hydro(report: dict, base: str) -> None:
+    """hydro_SCENE.png: each error against wall time, one line per variant through its resolutions."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return
+    rows, keys = report["rows"], report["errors"]
+    fig, axes = plt.subplots(1, len(keys), figsize=(5 * len(keys), 4), squeeze=False)
+    for ax, key in zip(axes[0], keys, strict=True):
+        for name in report["variants"]:
+            pts = sorted((r for r in rows if r["variant"] == name), key=lambda r: r["N"])
+            if not pts:
+                continue
+            ax.errorbar([r["wall"] for r in pts], [r[key] for r in pts],
+                        xerr=[[r["wall"] - r["wall_min"] for r in pts], [r["wall_max"] - r["wall"] for r in pts]],
+                        fmt="-o", label=name)
+            for r in pts:
+                ax.annotate(str(r["resolution"]), (r["wall"], r[key]), fontsize=7, xytext=(3, 3),
+                            textcoords="offset points")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("wall time [s] (median of the repeats)")
+        ax.set_ylabel(key)
+        ax.legend(fontsize=7)
+    missing = ", ".join(report["unavailable"]) or "none"
+    fig.suptitle(f"{report['scene']}: error against run time by formulation (labels: resolution; "
+                 f"not available in this build: {missing})", fontsize=9)
     fig.tight_layout()
     fig.savefig(base + ".png", dpi=110)
     plt.close(fig)

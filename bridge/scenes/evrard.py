@@ -33,9 +33,12 @@ DEFAULTS = {"evrard": {"n": 5000, "t_end": 3.0, "u": 0.05},
 
 
 def build(name: str = "evrard", n: int = 5000, integrator: str = "fast", cfl: float = 0.3,
-          step_factor: float = 0.1, theta: float = 0.5, eps: float = 0.02, dt_max: float = 1 / 16):
-    """The scene's codes and its FAST (or Ind) integrator, ready to evolve."""
-    gas = SPH(cfl=cfl)
+          step_factor: float = 0.1, theta: float = 0.5, eps: float = 0.02, dt_max: float = 1 / 16,
+          sph: dict | None = None):
+    """The scene's codes and its FAST (or Ind) integrator, ready to evolve.
+
+    ``sph``: further SPH parameters (e.g. a formulation variant, bridge/variants.py)."""
+    gas = SPH(cfl=cfl, **(sph or {}))
     gas.particles.add_particles(evrard(n, u=DEFAULTS[name]["u"]))
     gravity = TreeGravity(epsilon=eps, theta=theta)
     system = FAST(gravity, [gas], dt_max=dt_max, step_factor=step_factor, integrator=integrator)

@@ -19,15 +19,17 @@ from codes.ic import lattice
 
 from .registry import Scene, declared, register
 
-__all__ = ["blast", "measure", "run", "table", "SCENE", "BOX"]
+__all__ = ["blast", "measure", "peak_density", "run", "table", "SCENE", "BOX"]
 
 BOX = 1.2  # R(0.1) = 0.458 stays inside the half box 0.6
 
 
-def blast(n, kind="sc"):
-    """The lattice of n^3 particles with the blast energy injected: (code, centre, initial energy)."""
+def blast(n, kind="sc", **params):
+    """The lattice of n^3 particles with the blast energy injected: (code, centre, initial energy).
+
+    ``params``: further SPH parameters (e.g. a formulation variant, bridge/variants.py)."""
     p = lattice((n, n, n), BOX / n, u=1e-6, kind=kind)
-    code = SPH(timestep=0.01, box=(BOX, BOX, BOX))
+    code = SPH(timestep=0.01, box=(BOX, BOX, BOX), **params)
     code.particles.add_particles(p)
     code.evolve_model(0.0)
     x = code.particles.raw("position")
@@ -43,18 +45,29 @@ def blast(n, kind="sc"):
     return code, centre, e0
 
 
-def measure(code, centre, e0, t, sol):
-    """Evolve to t: (relative shock-radius error, density L1 / rho_post, relative energy error)."""
-    code.evolve_model(t)
+def _profile(code, centre, R):
+    """Radii of the particles and the radial density profile (60 bins to 1.3 R): (r, bin centres, profile)."""
     d = code.particles.raw("position") - centre
     d -= BOX * np.round(d / BOX)
     r = np.linalg.norm(d, axis=1)
     rho = code.particles.raw("rho")
-    R = sol.shock_radius(t)
     bins = np.linspace(0.0, 1.3 * R, 61)
     idx = np.digitize(r, bins)
     prof = np.array([rho[idx == b].mean() if np.any(idx == b) else 0.0 for b in range(1, len(bins))])
-    rc = 0.5 * (bins[1:] + bins[:-1])
+    return r, 0.5 * (bins[1:] + bins[:-1]), prof
+
+
+def peak_density(code, centre, t, sol) -> float:
+    """The peak of the radial density profile at the code's time (exact: (gamma + 1)/(gamma - 1) = 4)."""
+    return float(np.max(_profile(code, centre, sol.shock_radius(t))[2]))
+
+
+def measure(code, centre, e0, t, sol):
+    """Evolve to t: (relative shock-radius error, density L1 / rho_post, relative energy error)."""
+    code.evolve_model(t)
+    rho = code.particles.raw("rho")
+    R = sol.shock_radius(t)
+    r, rc, prof = _profile(code, centre, R)
     k = int(np.argmax(prof))
     # the shock: where the smoothed front falls to half-way between its peak and the
     # ambient density (SPH spreads the jump over ~2h, so its peak lags the shock)

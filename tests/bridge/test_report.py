@@ -3,7 +3,9 @@
 import pytest
 from helpers import tol
 
-from bridge.report import analyse, sweep
+from bridge.report import analyse, analyse_hydro, sweep, sweep_hydro, write_hydro
+from bridge.variants import BUILD_WITHOUT, VARIANTS, available
+from codes.interface import Parameter
 
 
 def _row(integrator, sf, err, wall, spread=0.05):
@@ -45,3 +47,74 @@ def test_the_evrard_reference_error_is_labelled_a_resolution_floor_at_small_n():
         assert 0.005 < coarse["reference_error"] < 0.2  # a real comparison: neither zero nor garbage
         assert "reference_error" in fine["floor"]
         assert coarse["energy_error"] > tol("report.first_halving_gain") * fine["energy_error"]
+
+
+# ---------------------------------------------------------------- hydro: resolution x formulation
+
+
+class _FutureSPH:
+    """An SPH class as issue 14 will declare it: the variant parameters with their choices."""
+
+    declared_parameters = [Parameter("formulation", "density-energy", "", choices=("density-energy", "disph")),
+                           Parameter("viscosity_switch", "none", "", choices=("none", "cullen-dehnen")),
+                           Parameter("conductivity", False, "")]
+
+
+def test_a_variant_needs_only_the_parameters_it_changes_and_says_why_it_is_missing():
+    from codes.hydro import SPH
+
+    declared = {p.name for p in SPH.declared_parameters}
+    out = available(code_class=SPH)
+    # today's formulation runs whether or not this build declares the new parameters ...
+    params, why = out["density-energy"]
+    assert why == "" and set(params) <= declared
+    # ... and one that asks for an undeclared parameter is named as not available
+    for name, (params, why) in out.items():
+        asked = {k for k, v in VARIANTS[name].items() if v != BUILD_WITHOUT[k]}
+        if asked - declared:
+            assert params is None and why.startswith("not available in this build")
+            assert any(f"{k!r}" in why for k in asked - declared)
+        else:
+            assert params is not None
+    future = available(code_class=_FutureSPH)
+    assert future["disph+switch"] == ({"formulation": "disph", "viscosity_switch": "cullen-dehnen",
+                                       "conductivity": False}, "")
+    assert future["density-energy+switch+conductivity"][0]["conductivity"] is True
+
+
+def _hrow(variant, h, err, wall):
+    return {"variant": variant, "resolution": round(1 / h), "N": round(1 / h) ** 3, "h": h, "L1 rho": err,
+            "wall": wall, "wall_min": wall, "wall_max": wall}
+
+
+def test_orders_floors_and_front_follow_the_numbers():
+    rows = [_hrow("a", 1 / 16, 0.04, 1.0), _hrow("a", 1 / 32, 0.02, 8.0), _hrow("a", 1 / 64, 0.019, 64.0),
+            _hrow("b", 1 / 16, 0.01, 2.0), _hrow("b", 1 / 32, 0.0025, 16.0)]
+    rep = analyse_hydro({"errors": ["L1 rho"], "rows": rows})
+    assert rows[1]["order"]["L1 rho"] == pytest.approx(1.0) and rows[4]["order"]["L1 rho"] == pytest.approx(2.0)
+    assert [r["floor"] for r in rows] == [[], [], ["L1 rho"], [], []]  # 0.02 -> 0.019: a floor
+    assert rep["fronts"]["L1 rho"] == [0, 3, 4]  # the runs no faster run beats
+
+
+def test_the_sod_report_errors_fall_with_resolution_and_missing_variants_are_listed(tmp_path):
+    rep = analyse_hydro(sweep_hydro("sod", (12, 24), ["density-energy", "disph"], repeats=1))
+    ran = {r["variant"] for r in rep["rows"]}
+    assert "density-energy" in ran and ran | set(rep["unavailable"]) == {"density-energy", "disph"}
+    for name in ran:
+        coarse, fine = sorted((r for r in rep["rows"] if r["variant"] == name), key=lambda r: r["resolution"])
+        for key in ("L1 rho", "L1 v", "L1 P"):
+            assert coarse[key] > tol("report.sod_fall") * fine[key], (name, key)
+            assert fine["order"][key] > 0 and key not in fine["floor"]
+        assert fine["L1 rho"] < tol("sph.sod_l1_rho")  # the absolute bound of tests/hydro/test_sod.py at 24
+    table = write_hydro(rep, str(tmp_path))
+    assert table.count("| density-energy") == 2
+    for name, why in rep["unavailable"].items():
+        assert f"{name}: {why}; not run." in table
+    assert (tmp_path / "hydro_sod.json").exists()
+
+
+def test_the_sedov_report_peak_density_rises_toward_4_with_resolution():
+    rep = analyse_hydro(sweep_hydro("sedov", (12, 16), ["density-energy"], repeats=1))
+    coarse, fine = rep["rows"]
+    assert 1.0 < coarse["peak"] < fine["peak"] < 4.0
+    assert fine["peak density"] < coarse["peak density"]
