@@ -38,7 +38,7 @@ from .bench.machine import cpu_name
 from .scenes import SCENES
 
 __all__ = ["GRID", "HYDRO", "REFERENCE_SHELLS", "FLOOR_RATIO", "sweep", "analyse", "write", "profile_error",
-           "sweep_hydro", "analyse_hydro", "write_hydro"]
+           "sweep_hydro", "analyse_hydro", "write_hydro", "profile_offsets", "core_offset"]
 
 GRID = {"step_factor": (0.4, 0.2, 0.1, 0.05), "cfl": (0.3, 0.15)}
 REFERENCE_SHELLS = 2000
@@ -48,8 +48,8 @@ FLOOR_RATIO = 1.25
 _BINS = np.logspace(np.log10(0.03), np.log10(0.8), 13)
 
 
-def profile_error(position: np.ndarray, rho: np.ndarray, ref) -> float:
-    """Mean over log radial bins (0.03 < r < 0.8) of |mean log10 rho - log10 rho_ref(r)|.
+def profile_offsets(position: np.ndarray, rho: np.ndarray, ref) -> tuple[np.ndarray, np.ndarray]:
+    """(bin centres, mean log10 rho - log10 rho_ref) over log radial bins in 0.03 < r < 0.8 (NaN: empty bin).
 
     ``ref``: a Lagrangian1D at the same time; the centre is the gas's centre of mass."""
     r = np.linalg.norm(position - position.mean(axis=0), axis=1)
@@ -61,7 +61,24 @@ def profile_error(position: np.ndarray, rho: np.ndarray, ref) -> float:
     prof = ref.profiles()
     ref_lr = np.interp(np.log(centre), np.log(prof["r"]), np.log10(prof["rho"]))
     have = cnt > 0
-    return float(np.mean(np.abs(lr[have] / cnt[have] - ref_lr[have])))
+    out = np.full(len(centre), np.nan)
+    out[have] = lr[have] / cnt[have] - ref_lr[have]
+    return centre, out
+
+
+def profile_error(position: np.ndarray, rho: np.ndarray, ref) -> float:
+    """Mean over log radial bins (0.03 < r < 0.8) of |mean log10 rho - log10 rho_ref(r)|.
+
+    ``ref``: a Lagrangian1D at the same time; the centre is the gas's centre of mass."""
+    d = profile_offsets(position, rho, ref)[1]
+    return float(np.mean(np.abs(d[np.isfinite(d)])))
+
+
+def core_offset(position: np.ndarray, rho: np.ndarray, ref, r_core: float = 0.07) -> float:
+    """Mean signed log10 rho - log10 rho_ref over the bins of :func:`profile_offsets` inside r_core."""
+    centre, d = profile_offsets(position, rho, ref)
+    inside = (_BINS[1:] <= r_core) & np.isfinite(d)
+    return float(np.mean(d[inside]))
 
 
 def _reference(scene: str, t_end: float):
@@ -153,7 +170,8 @@ def write(report: dict, out_dir: str = "reports") -> str:
     ref = report["reference"]
     names = list(report["grid"])
     lines = [f"# Work-precision: {scene}", "",
-             f"`python -m bridge report {scene}{' --integrators' if scene in HYDRO else ''} --n {report['n']} --t-end {report['t_end']} --grid {grid} "
+             f"`python -m bridge report {scene}{' --integrators' if scene in HYDRO else ''} --n {report['n']} "
+             f"--t-end {report['t_end']} --grid {grid} "
              f"--repeats {report['repeats']}` on {report['machine']}. Wall time: median of {report['repeats']} runs "
              "(min-max). "
              + (f"Reference error: mean abs(dlog10 rho) over log bins 0.03 < r < 0.8 against the {ref}. "
@@ -253,7 +271,8 @@ def _evrard_run(n: int, params: dict, t_end: float) -> dict:
     system, gas, _ = evrard.build("evrard", n, "fast", sph=params)
     system.evolve(t_end)
     ref = _evrard_reference(t_end)
-    return {"N": len(gas.particles), "h": len(gas.particles) ** (-1 / 3), "profile": profile_error(gas.positions, gas.particles.raw("rho"), ref)}
+    return {"N": len(gas.particles), "h": len(gas.particles) ** (-1 / 3),
+            "profile": profile_error(gas.positions, gas.particles.raw("rho"), ref)}
 
 
 HYDRO = {

@@ -48,7 +48,7 @@ def run_vortex(n: int, t_end: float = 0.5, layers: int = 6, **params) -> dict:
             "dE/E": (code.kinetic() + code.thermal() - e0) / e0, "wall": time.perf_counter() - t0}
 
 
-def run(resolutions=(32, 48, 64), t_end: float = 0.5) -> list[dict]:
+def run(resolutions=(16, 24, 32, 48), t_end: float = 0.5) -> list[dict]:
     return [run_vortex(n, t_end) for n in resolutions]
 
 
@@ -61,7 +61,7 @@ def table(rows) -> str:
 
 
 SCENE = register(Scene(
-    name="gresho", what="the Gresho-Chan vortex, SPH alone against the exact steady solution, three resolutions",
+    name="gresho", what="the Gresho-Chan vortex, SPH alone against the exact steady solution, four resolutions",
     codes=("sph",), parameters=declared(run, ("t_end", "", "end time"), option=True),
     run=lambda t_end=0.5, progress=None: {"scene": "gresho", "rows": run(t_end=t_end)},
     table=lambda results: "\n\n".join(table(r["rows"]) for r in results)))

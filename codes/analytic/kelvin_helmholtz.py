@@ -146,7 +146,8 @@ def linear_amplitude(times, ny: int = 256, rho1=1.0, rho2=2.0, u1=0.5, u2=-0.5, 
     The linearised compressible Euler equations about the McNally profile (uniform P_0, so the density
     perturbation decouples), for the x-mode exp(i k x), on the periodic y in [0, 1):
 
-        du/dt = -i k U u - U' v - i k p / rho,   dv/dt = -i k U v - p_y / rho,   dp/dt = -i k U p - gamma P_0 (i k u + v_y),
+        du/dt = -i k U u - U' v - i k p / rho,   dv/dt = -i k U v - p_y / rho,
+        dp/dt = -i k U p - gamma P_0 (i k u + v_y),
 
     y-derivatives spectral (FFT, ``ny`` points: 6.4 per L at 256, M within 5e-5 of 512 points), RK4 with
     dt = cfl 2.8 / (c_max pi ny + k |U|_max) (RK4 is stable to |lambda dt| = 2.8 on the imaginary axis), from

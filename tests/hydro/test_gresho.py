@@ -13,6 +13,7 @@ import pytest
 from helpers import tol
 
 from bridge.scenes.gresho import l1_velocity, run_vortex
+from bridge.variants import VARIANTS, resolve
 from codes.analytic import gresho_pressure, gresho_velocity
 from codes.ic import gresho_vortex
 
@@ -29,8 +30,11 @@ def test_the_exact_solution_is_in_equilibrium_and_the_ic_is_it():
     assert l1_velocity(p.raw("position"), p.raw("velocity")) < tol("gresho.initial_l1")
 
 
-def _l1(n):
-    r = run_vortex(n, 0.5)
+def _l1(n, variant="density-energy"):
+    params, why = resolve(VARIANTS[variant])
+    if params is None:
+        pytest.skip(f"{variant}: {why}")
+    r = run_vortex(n, 0.5, **params)
     assert abs(r["dE/E"]) < tol("gresho.energy")
     return r["L1 v"]
 
@@ -41,6 +45,7 @@ def test_l1_velocity_error_falls_with_resolution():
 
 
 @pytest.mark.slow
-def test_l1_velocity_error_falls_to_n48():
-    e24, e48 = _l1(24), _l1(48)
+@pytest.mark.parametrize("variant", ["density-energy", "density-energy+switch+conductivity"])
+def test_l1_velocity_error_falls_to_n48(variant):
+    e24, e48 = _l1(24, variant), _l1(48, variant)
     assert e48 < e24 / tol("gresho.fall_24_48") and e48 < tol("gresho.l1_48")

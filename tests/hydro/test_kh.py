@@ -107,9 +107,10 @@ def standard_16():
     return _run(16, "density-energy")
 
 
-def test_standard_sph_grows_and_lags_linear_theory(standard_16):
-    # the instability grows over the linear phase, and no code may run ahead of linear theory
-    # from the same seed (beyond the 20%): standard SPH stays well below it
+def test_standard_sph_recovers_from_the_seed_transient_but_lags_linear_theory(standard_16):
+    # over the linear phase the amplitude rises again from the seed's transient minimum, and no
+    # code may run ahead of linear theory from the same seed (beyond the 20%): standard
+    # SPH stays well below it (at n = 64 it stalls at about half the seed, docs/results/figure_kh.json)
     assert standard_16["gain"] > tol("kh.ssph_gain_min")
     assert standard_16["ratio"].max() < 1 + tol("kh.rate_rel")
 
