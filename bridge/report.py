@@ -1,4 +1,11 @@
-"""``python -m bridge report SCENE``: error against run time for FAST and Ind, against independent references.
+"""``python -m bridge report SCENE``: error against run time, against exact or independent references.
+
+Two sweeps. ``report sod|sedov|evrard`` (the hydro sweep, ``sweep_hydro``
+below): each SPH formulation variant (bridge/variants.py; one this build
+cannot run is listed as not available) at each resolution, with the observed
+order and floors along the resolution and the Pareto front over all variants;
+results go to ``OUT/hydro_SCENE.{json,md,png}``. ``report SCENE --integrators``
+(implied for the explosion and the galaxy), the FAST-against-Ind sweep:
 
 A work-precision diagram: a grid of accuracy settings (the gravity step
 factor C_g times the Courant factor C_CFL by default, ``--grid``), each run by
