@@ -9,7 +9,10 @@ lattices are periodic with the box. The particle density is a step at the
 lattice joints (y = 1/4, 3/4), smoothed by the kernel (support 2.4 d in the
 light gas); the velocity U(y) and the specific energy u = P_0 / ((gamma - 1)
 rho(y)) follow the smoothed profile (eqs. 1-4), the seed is
-v_y = 0.01 sin(4 pi x).
+v_y = 0.01 sin(4 pi x). The kernel-smoothed step is not the exp ramp, so the
+code's pressure at t = 0 departs from P_0 within a kernel of the joints (by up
+to 8% at n = 16, 6% at n = 32; tests/hydro/test_kh.py) and is P_0 to 0.5-2%
+beyond.
 """
 
 from __future__ import annotations

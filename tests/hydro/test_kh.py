@@ -23,6 +23,7 @@ from bridge.scenes.kelvin_helmholtz import FIT, fit_rate, reference, run_kh
 from bridge.variants import VARIANTS, resolve
 from codes.analytic.kelvin_helmholtz import (MCNALLY, growth_rate, linear_amplitude, mcnally_profile,
                                              mode_amplitude, vortex_sheet_rate)
+from codes.hydro import SPH
 from codes.ic import kelvin_helmholtz
 
 K = 4 * np.pi
@@ -76,6 +77,20 @@ def test_the_slab_and_the_mode_measure_reproduce_the_seed():
     # the measure is the amplitude whatever the phase, and linear in it
     shifted = 0.03 * np.cos(K * x[:, 0] + 0.7)
     assert mode_amplitude(x[:, 0], x[:, 1], shifted, vol) == pytest.approx(0.03, rel=tol("kh.seed_rel"))
+
+
+def test_the_code_s_initial_pressure_is_uniform_but_near_the_lattice_joints():
+    # the kernel-smoothed density step of the lattices is not the exp ramp the energies follow:
+    # the SPH pressure at t = 0 departs from P0 within a kernel of the joints (a set-up error of
+    # this IC, reported in docs/results/hydro_validation.md), and is P0 beyond
+    p, box = kelvin_helmholtz(16)
+    code = SPH(timestep=1 / 16, box=tuple(box), gamma=MCNALLY["gamma"])
+    code.particles.add_particles(p)
+    code.evolve_model(0.0)
+    y = code.particles.raw("position")[:, 1]
+    dev = np.abs((MCNALLY["gamma"] - 1) * code.particles.raw("rho") * code.particles.raw("u") / MCNALLY["P0"] - 1)
+    far = np.minimum(np.abs(y - 0.25), np.abs(y - 0.75)) > 2 * code.particles.raw("h")
+    assert dev[far].max() < tol("kh.ic_pressure_far") and dev.max() < tol("kh.ic_pressure_joint")
 
 
 def test_linear_theory_grows_at_the_unstable_mode_s_rate_after_the_seed_s_transient():
