@@ -20,6 +20,8 @@ def test_every_stored_result_is_the_output_of_a_job_and_every_output_is_stored()
 def test_every_job_output_is_quoted_by_its_page_and_names_its_command_and_machine():
     for name, job in JOBS.items():
         page = (ROOT / job.page).read_text()
+        if not job.outputs:
+            assert job.command() in page.replace("`", ""), f"{job.page} does not show the command of {name}"
         for out in job.outputs:
             assert out in page, f"{job.page} does not cite {out} ({name})"
             if not out.endswith(".json"):

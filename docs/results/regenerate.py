@@ -23,9 +23,9 @@ ROOT = HERE.parents[1]
 
 @dataclass(frozen=True)
 class Job:
-    outputs: tuple[str, ...]  # files it writes in docs/results
+    outputs: tuple[str, ...]  # files it writes in docs/results (none: the page holds what it prints)
     page: str  # the page that quotes it (docs/...)
-    minutes: float  # wall time on the 2-core development VM, quiet
+    minutes: float  # roughly how long it runs on the 2-core development VM
     argv: tuple[str, ...]  # after `python`
 
     def command(self) -> str:
@@ -57,9 +57,23 @@ JOBS = {
     "evrard_30k": Job(("evrard_30k.json",), "docs/results/evrard.md", 12.0,
                       ("docs/results/evrard_30k.py", "30000", "docs/results/evrard_30k.json")),
     "report_evrard": Job(("report_evrard.json", "report_evrard.md", "report_evrard.png"), "docs/results/evrard.md",
-                         3.0, ("-m", "bridge", "report", "evrard", "--n", "2000", "--t-end", "0.8", "--grid",
-                               "step_factor=0.4,0.2,0.1,0.05", "cfl=0.3,0.15", "--repeats", "3",
+                         3.0, ("-m", "bridge", "report", "evrard", "--integrators", "--n", "2000", "--t-end", "0.8",
+                               "--grid", "step_factor=0.4,0.2,0.1,0.05", "cfl=0.3,0.15", "--repeats", "3",
                                "--out", "docs/results")),
+    # hydro validation (docs/results/hydro_validation.md)
+    **{f"hydro_{scene}": Job(tuple(f"hydro_{scene}.{ext}" for ext in ("json", "md", "png")),
+                             "docs/results/hydro_validation.md", minutes,
+                             ("-m", "bridge", "report", scene, *extra, "--out", "docs/results"))
+       for scene, minutes, extra in (("sod", 4.0, ()), ("sedov", 6.0, ("--repeats", "1")),
+                                     ("evrard", 6.0, ("--repeats", "1")))},
+    **{f"figure_{name}": Job((f"figure_{name}.json", f"figure_{name}.png"), "docs/results/hydro_validation.md",
+                             minutes, ("-m", "bridge", "figures", name, "--out", "docs/results"))
+       for name, minutes in (("sod", 1.0), ("kh", 8.0))},
+    # these print their result; the page holds the printed output
+    "gresho": Job((), "docs/results/gresho.md", 3.0, ("-m", "bridge", "run", "gresho")),
+    "kh": Job((), "docs/results/kh.md", 3.0, ("-m", "bridge", "run", "kh", "--n", "32", "--t-end", "1.5")),
+    "evrard_profile": Job(("evrard_profile.json",), "docs/results/hydro_validation.md", 20.0,
+                          ("docs/results/evrard_profile.py", "5000,30000", "docs/results/evrard_profile.json")),
 }
 
 
