@@ -260,19 +260,25 @@ class TreeField:
             return Field(np.empty((0, 3)), np.empty(0))
         if idx.min() < 0 or idx.max() >= self.n:
             raise ParticleError(f"target index out of range 0..{self.n - 1}")
+        s, perm, offset, group_node = self.target_groups(idx)
+        # each group's list is made for its whole tree node: the same forces as a full evaluation
+        acc_s, pot_s = self._walk(self.pos[s], self.eps[s], s, offset, group_node)
+        acc = np.empty_like(acc_s)
+        acc[perm] = acc_s
+        pot = np.empty_like(pot_s)
+        pot[perm] = pot_s
+        return Field(acc, pot)
+
+    def target_groups(self, idx: np.ndarray):
+        """The walk's view of target particles ``idx`` (original indices, in range): their sorted slots,
+        the permutation from ``idx`` to them, the group offsets and each group's tree node."""
         slots = self.rank[idx]
         perm = np.argsort(slots, kind="stable")
         s = slots[perm]
         gid = self.group_of[s]
         cuts = np.flatnonzero(gid[1:] != gid[:-1]) + 1
         offset = np.concatenate(([0], cuts, [len(s)])).astype(np.int64)
-        # each group's list is made for its whole tree node: the same forces as a full evaluation
-        acc_s, pot_s = self._walk(self.pos[s], self.eps[s], s, offset, self.group_node[gid[offset[:-1]]])
-        acc = np.empty_like(acc_s)
-        acc[perm] = acc_s
-        pot = np.empty_like(pot_s)
-        pot[perm] = pot_s
-        return Field(acc, pot)
+        return s, perm, offset, self.group_node[gid[offset[:-1]]]
 
     def field_at(self, points, eps=0.0) -> Field:
         """Field of all tree particles at arbitrary ``points`` (softened with max(eps, eps_j))."""

@@ -7,5 +7,7 @@ The foundation of the distributed codes (docs/parallel.md): SPMD under
 from .comm import Comm, PhaseCounters, world
 from .decompose import BITS, Decomposition, morton_keys
 from .gravity import ring_direct_field
+from .tree import DistributedTreeGravity, let_field
 
-__all__ = ["Comm", "PhaseCounters", "world", "Decomposition", "morton_keys", "BITS", "ring_direct_field"]
+__all__ = ["Comm", "PhaseCounters", "world", "Decomposition", "morton_keys", "BITS", "ring_direct_field",
+           "DistributedTreeGravity", "let_field"]

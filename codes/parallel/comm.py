@@ -79,21 +79,41 @@ class Comm:
         self._book(phase, self.size - 1, a.nbytes * (self.size - 1), 1, t0)
         return out
 
-    def allgatherv(self, phase: str, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Every rank's rows, concatenated in rank order, and the row count of each rank."""
+    def allgather(self, phase: str, values) -> np.ndarray:
+        """Every rank's equally shaped ``values``, stacked in rank order (one Allgather)."""
         a = np.ascontiguousarray(values)
         t0 = _time.perf_counter()
         if self._c is None:
-            return a.copy(), np.array([len(a)], dtype=np.int64)
-        counts = np.empty(self.size, dtype=np.int64)
-        self._c.Allgather(np.array([len(a)], dtype=np.int64), counts)
+            return a.copy()
+        out = np.empty((self.size,) + a.shape, dtype=a.dtype)
+        self._c.Allgather(a, out)
+        self._book(phase, self.size - 1, a.nbytes * (self.size - 1), 1, t0)
+        return out.reshape((self.size * a.shape[0],) + a.shape[1:]) if a.ndim else out
+
+    def allgatherv(self, phase: str, values: np.ndarray, counts: np.ndarray | None = None):
+        """Every rank's rows, concatenated in rank order, and the row count of each rank.
+
+        ``counts``: every rank's row count when the caller already has them
+        (then only the data moves, and only the rows come back)."""
+        a = np.ascontiguousarray(values)
+        t0 = _time.perf_counter()
+        if self._c is None:
+            return a.copy() if counts is not None else (a.copy(), np.array([len(a)], dtype=np.int64))
+        known = counts is not None
+        if not known:
+            counts = np.empty(self.size, dtype=np.int64)
+            self._c.Allgather(np.array([len(a)], dtype=np.int64), counts)
+        counts = np.asarray(counts, dtype=np.int64)
+        if counts[self.rank] != len(a):
+            raise ValueError(f"allgatherv: this rank has {len(a)} rows, counts say {counts[self.rank]}")
         width = int(np.prod(a.shape[1:], dtype=np.int64))
         out = np.empty((int(counts.sum()),) + a.shape[1:], dtype=a.dtype)
         sizes = counts * width
         displ = np.concatenate([[0], np.cumsum(sizes)[:-1]])
         self._c.Allgatherv(a, [out, (sizes, displ)])
-        self._book(phase, 2 * (self.size - 1), (8 + a.nbytes) * (self.size - 1), 2, t0)
-        return out, counts
+        rounds = 1 if known else 2
+        self._book(phase, rounds * (self.size - 1), (a.nbytes + (0 if known else 8)) * (self.size - 1), rounds, t0)
+        return out if known else (out, counts)
 
     def alltoallv(self, phase: str, values: np.ndarray, send_counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Send rows ``values[displ[r]:displ[r] + send_counts[r]]`` to rank r; rows received, in rank order, and

@@ -18,6 +18,7 @@ from pathlib import Path
 import pytest
 
 CHECKS = Path(__file__).with_name("mpi_checks.py")
+TREE_CHECKS = Path(__file__).with_name("tree_checks.py")
 MPIEXEC = shutil.which("mpiexec", path=str(Path(sys.executable).parent)) or shutil.which("mpiexec")
 try:
     import mpi4py  # noqa: F401
@@ -27,9 +28,9 @@ needs_mpi = pytest.mark.skipif(MPIEXEC is None or mpi4py is None,
                                reason="mpi4py and an mpiexec (pip install -e '.[mpi]') are needed")
 
 
-def _mpirun(n, *args, timeout=300):
+def _mpirun(n, *args, timeout=300, script=CHECKS):
     env = dict(os.environ, OMP_NUM_THREADS="1")
-    return subprocess.run([MPIEXEC, "-n", str(n), sys.executable, "-m", "mpi4py", str(CHECKS), *args],
+    return subprocess.run([MPIEXEC, "-n", str(n), sys.executable, "-m", "mpi4py", str(script), *args],
                           capture_output=True, text=True, timeout=timeout, env=env)
 
 
@@ -41,12 +42,22 @@ def test_distributed_results_equal_the_serial_ones(ranks):
 
 
 @needs_mpi
+@pytest.mark.parametrize("ranks", [2, 3])
+def test_the_distributed_tree_meets_the_serial_bounds(ranks):
+    """LET field vs the serial direct sum (theta -> 0, 1e-13) and vs the serial tree's error at theta 0.5;
+    subsets get the full evaluation's bits; no gravity bytes with nobody active; no rank holds every particle."""
+    res = _mpirun(ranks, script=TREE_CHECKS)
+    assert res.returncode == 0 and "ALL OK" in res.stdout, res.stdout + res.stderr
+
+
+@needs_mpi
 def test_an_exception_on_one_rank_ends_every_rank_with_that_error():
     res = _mpirun(2, "fail", timeout=60)  # without -m mpi4py rank 0 would wait in the Allreduce forever
     assert res.returncode != 0 and "rank 1 failed on purpose" in res.stderr
 
 
-def test_the_serial_path_is_the_same_code_with_one_rank():
-    res = subprocess.run([sys.executable, str(CHECKS)], capture_output=True, text=True, timeout=300,
+@pytest.mark.parametrize("script", [CHECKS, TREE_CHECKS])
+def test_the_serial_path_is_the_same_code_with_one_rank(script):
+    res = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300,
                          env=dict(os.environ, OMP_NUM_THREADS="1"))
     assert res.returncode == 0 and "ALL OK" in res.stdout, res.stdout + res.stderr
