@@ -8,6 +8,7 @@
     python -m bridge bench direct         # direct-summation benchmark table
     python -m bridge bench tree           # tree gravity vs pytreegrav and rebound (--sizes 1e4,1e5 --thetas 0.7)
     python -m bridge bench sph            # SPH density + force step table (--sizes 1e4,1e5)
+    mpiexec -n 2 python -m mpi4py -m bridge bench comm   # MPI latency and bandwidth (--json FILE)
 
 The scenes, their options, defaults and units come from the scene registry
 (bridge/scenes/registry.py). Where a scene cannot give the --n asked for (a
@@ -35,6 +36,7 @@ import sys
 from pathlib import Path
 
 from codes.errors import ParameterError, SnapshotError
+from codes.parallel.comm import launched_rank, launched_ranks
 
 from .bench import BENCHES
 from .runner import EXIT_FAILED, EXIT_INTERRUPTED, Checkpointing, Interrupted, RunFailed, parse_every, \
@@ -124,6 +126,7 @@ def _parser() -> tuple[argparse.ArgumentParser, list[str]]:
                        help="comma-separated particle numbers, e.g. 1e4,1e5 (default: the bench's own)")
     bench.add_argument("--thetas", type=lambda s: [float(v) for v in s.split(",")], default=None,
                        help="tree bench: comma-separated opening angles (default 0.5,0.7)")
+    bench.add_argument("--json", default=None, help="comm bench: write the measurements here")
     return parser, [a.dest for a in fast_options]
 
 
@@ -161,6 +164,8 @@ def _run_fast(scene, values: dict, integrator: str, json_file, checkpoints=None,
     results = [_run(scene, values, integrator=i, checkpoint=None if checkpoints is None else checkpoints(i),
                     snapshots=None if snapshots is None else os.path.join(snapshots, i))
                for i in which]
+    if launched_rank() != 0:  # under mpiexec every rank has the (reduced) results; rank 0 writes them
+        return results
     print(scene.table(results))
     if json_file:
         with open(json_file, "w") as f:
@@ -278,7 +283,16 @@ def main(argv=None) -> int:
             if args.name != "tree" or any(not 0 < t <= 1.5 for t in args.thetas):
                 parser.error("--thetas is for the tree bench, each within (0, 1.5]")
             kwargs["thetas"] = tuple(args.thetas)
-        print(BENCHES[args.name](**kwargs))
+        if args.json is not None:
+            if args.name != "comm":
+                parser.error("--json is for the comm bench")
+            kwargs["json_file"] = args.json
+        if args.name == "comm" and launched_ranks() < 2:
+            parser.error("bench comm measures messages between ranks: run it under mpiexec -n 2 (or more), e.g. "
+                         "mpiexec -n 2 python -m mpi4py -m bridge bench comm")
+        table = BENCHES[args.name](**kwargs)
+        if launched_rank() == 0:
+            print(table)
         return 0
     if args.command == "report":
         from .report import analyse, sweep, write

@@ -59,6 +59,7 @@ from codes import timeline as tl
 from codes.errors import ParameterError, StateError, TimeError
 from codes.interface import (BlockStepGravity, BlockStepHydro, CouplerEnergies, Field, GravityField, HydroCode,
                              System, check_target_time, model_target_time)
+from codes.parallel.comm import Comm
 from codes.particles import Particles
 from codes.units import TIME, from_code, to_code
 
@@ -145,6 +146,9 @@ class FAST(CouplerEnergies, System, GravityField):
         if len(t0) != 1:
             raise TimeError(f"all systems must start at one model time, got {sorted(t0)}")
         self.gravity = gravity
+        # under mpiexec (a distributed gravity code's communicator) every rank runs FAST on its own particles:
+        # the next step end is one Allreduce MIN of integer ticks, energies are summed over ranks
+        self._comm = getattr(gravity, "comm", None) or Comm(None)
         self.systems = systems
         self.converter = gravity.converter
         self.dt_max = float(dt_max)
@@ -408,7 +412,7 @@ class FAST(CouplerEnergies, System, GravityField):
         K = self.max_level
         while True:
             ends = tl.step_ends(self._start_tick, self.level, K)
-            T_next = int(ends.min())
+            T_next = int(self._comm.allreduce("reductions", np.array([ends.min()]), op="min")[0])
             t_next = t_stop if (T_next == stop and t_stop is not None) else self._origin + T_next * self.tick
             t0 = _time.perf_counter()
             for s in self._hydro():
@@ -488,6 +492,8 @@ class FAST(CouplerEnergies, System, GravityField):
         injected = sum(s.injected_energy for s in self._hydro())
         radiated = sum(s.radiated_energy for s in self._hydro())
         W = 0.5 * float(np.dot(m, pot))
+        kinetic, thermal, W, injected, radiated = (float(v) for v in self._comm.allreduce(
+            "reductions", np.array([kinetic, thermal, W, injected, radiated])))
         total = kinetic + thermal + W
         return {"kinetic": kinetic, "thermal": thermal, "potential": W, "injected": injected, "radiated": radiated,
                 "total": total, "budget": total - injected + radiated}

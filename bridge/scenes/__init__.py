@@ -4,7 +4,7 @@ Importing this package imports every scene module, so :data:`SCENES` (from
 :mod:`.registry`) holds them all.
 """
 
-from . import cluster_in_galaxy, evrard, galaxy, plummer, sedov, sod
+from . import cluster_in_galaxy, evrard, galaxy, plummer, plummer_fast, sedov, sod
 from .registry import SCENES
 
-__all__ = ["SCENES", "cluster_in_galaxy", "evrard", "galaxy", "plummer", "sedov", "sod"]
+__all__ = ["SCENES", "cluster_in_galaxy", "evrard", "galaxy", "plummer", "plummer_fast", "sedov", "sod"]

@@ -16,12 +16,13 @@ inside the call (waiting included): the counts a scaling model needs.
 
 from __future__ import annotations
 
+import os
 import time as _time
 from dataclasses import asdict, dataclass
 
 import numpy as np
 
-__all__ = ["Comm", "PhaseCounters", "world"]
+__all__ = ["Comm", "PhaseCounters", "launched_rank", "launched_ranks", "world"]
 
 
 @dataclass
@@ -153,8 +154,57 @@ class Comm:
         return out
 
 
+    # ------------------------------------------------------------------ measurement (bridge/bench/comm.py)
+    def pingpong(self, nbytes: int, repeats: int) -> float:
+        """Seconds of one message of ``nbytes`` from rank 0 to 1: half the mean round trip (others wait)."""
+        if self._c is None:
+            raise ValueError("pingpong needs two ranks or more (mpiexec -n 2)")
+        buf = np.zeros(max(int(nbytes), 1), dtype=np.uint8)
+        self._c.Barrier()
+        t0 = _time.perf_counter()
+        if self.rank < 2:
+            peer = 1 - self.rank
+            for _ in range(repeats):
+                if self.rank == 0:
+                    self._c.Send(buf, dest=peer)
+                    self._c.Recv(buf, source=peer)
+                else:
+                    self._c.Recv(buf, source=peer)
+                    self._c.Send(buf, dest=peer)
+        dt = np.array([(_time.perf_counter() - t0) / (2 * repeats)])
+        self._c.Bcast(dt, root=0)
+        return float(dt[0])
+
+
+# what MPI launchers put in each rank's environment (MPICH/Hydra's PMI, Open MPI, PMIx, Slurm's srun)
+_LAUNCHER_SIZE = ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE", "PMIX_SIZE", "SLURM_NTASKS")
+
+
+def launched_ranks() -> int:
+    """How many ranks the launcher started (1 when not under mpiexec); reads the environment, not MPI."""
+    for k in _LAUNCHER_SIZE:
+        v = os.environ.get(k, "")
+        if v.isdigit():
+            return int(v)
+    return 1
+
+
+def launched_rank() -> int:
+    """This process's rank as the launcher set it (0 when not under mpiexec); reads the environment, not MPI."""
+    for k in ("PMI_RANK", "OMPI_COMM_WORLD_RANK", "PMIX_RANK", "SLURM_PROCID"):
+        v = os.environ.get(k, "")
+        if v.isdigit():
+            return int(v)
+    return 0
+
+
 def world() -> Comm:
-    """The communicator of this run: all ranks under mpiexec, a serial one otherwise."""
+    """The communicator of this run: all ranks under mpiexec, a serial one otherwise.
+
+    Outside an MPI launcher (or with one rank) mpi4py is not even imported,
+    so a serial run is the serial code and starts no MPI runtime."""
+    if launched_ranks() <= 1:
+        return Comm(None)
     try:
         from mpi4py import MPI
     except ImportError:
