@@ -8,8 +8,10 @@ over its own particles only. For a gravity step:
 2. every rank sends every other its active groups' boxes (the particle
    bounding box of each group's tree node and its largest softening: what
    the serial walk opens against; one Allgatherv, phase "gravity");
-3. every rank walks its local tree once per received box with the serial
-   opening criterion (tree_gravity.cpp ``walk``: a node is used whole when
+3. every rank walks its local tree for each other rank with the serial
+   opening criterion, first with the union of that rank's boxes (enough for
+   a far rank: a few nodes used whole) and, where that opens a leaf (a near
+   rank), once per received box (tree_gravity.cpp ``walk``: a node is used whole when
    the distance from its centre of mass to the box exceeds l / theta + delta
    and the boxes do not touch) and sends each other rank the part of its
    tree that walk visited: the *locally essential tree* (one Alltoallv,
@@ -21,11 +23,12 @@ over its own particles only. For a gravity step:
    groups, in one call of the serial kernel.
 
 Why this is exact for the criterion: a box the receiver walks with is one of
-the boxes the sender walked with, so every node the receiver's walk reaches
-in a sender's tree was reached by the sender's walk and is in the LET; a
-node the sender found usable is usable for the receiver too (the sender
-decides with a relative margin of 1e-9 on the distance test, so rounding in
-the compiled test cannot open a node whose children were not sent). The
+the boxes the sender walked with, or inside their union, so every node the
+receiver's walk reaches in a sender's tree was reached by the sender's walk
+and is in the LET; a node the sender found usable is usable for the receiver
+too (distances to a smaller box are not smaller; the sender decides with a
+relative margin of 1e-9 on the distance test, so rounding in the compiled
+test cannot open a node whose children were not sent). The
 forces are therefore those of walking every rank's local tree with the
 serial criterion: the same error bound as the serial tree at the same theta,
 but more node interactions, since the top of each rank's tree is coarser
@@ -48,7 +51,8 @@ from ..gravity import TreeGravity
 from ..interface import Field
 from .comm import Comm, world
 
-__all__ = ["MARGIN", "DistributedTreeGravity", "export_walk", "forest_walk", "group_boxes", "let_field", "pack_let"]
+__all__ = ["MARGIN", "DistributedTreeGravity", "export_walk", "forest_walk", "group_boxes", "let_field", "pack_let",
+           "union_then_groups"]
 
 # rec columns (codes/_native/include/codes/tree_gravity.hpp, enum Rec)
 _CX, _MASS, _LO, _OPEN2, _HI, _EPS = 0, 3, 4, 7, 8, 11
@@ -115,6 +119,22 @@ def export_walk(nxt: np.ndarray, rec: np.ndarray, boxes: np.ndarray, plummer: bo
         node = np.concatenate(nodes) if nodes else np.zeros(0, dtype=np.int64)
         box = np.concatenate(bs) if bs else np.zeros(0, dtype=np.int64)
     return visited, opened
+
+
+def union_then_groups(tree, boxes: np.ndarray, plummer: bool) -> tuple[np.ndarray, np.ndarray, int]:
+    """(visited, opened, boxes walked) for one receiver: its boxes' union first, its group boxes where needed.
+
+    Every group box lies inside the union, so the union's walk reaches at
+    least what each group's does and uses a node whole only where every group
+    would: a valid LET, and the whole of it for a far receiver (a few nodes,
+    no particles) at the cost of one walk. Where it opens a leaf (a near
+    receiver) the walk per group box sends less and is done instead."""
+    union = np.concatenate([boxes[:, 0:3].min(axis=0), boxes[:, 3:6].max(axis=0), boxes[:, 6:7].max(axis=0)])
+    visited, opened = export_walk(tree.next, tree.rec, union[None, :], plummer)
+    if not opened.any() or len(boxes) == 1:
+        return visited, opened, 1
+    visited, opened = export_walk(tree.next, tree.rec, boxes, plummer)
+    return visited, opened, 1 + len(boxes)
 
 
 def pack_let(tree, visited: np.ndarray, opened: np.ndarray) -> np.ndarray:
@@ -227,11 +247,12 @@ def let_field(comm: Comm, tree, targets: np.ndarray | None = None, points: np.nd
         return Field(np.zeros((0, 3)), np.zeros(0))
     allboxes = comm.allgatherv("gravity", boxes, counts=counts)
     first = np.concatenate(([0], np.cumsum(counts)))
-    msgs, sizes = [], np.zeros(comm.size, dtype=np.int64)
+    msgs, sizes, walked = [], np.zeros(comm.size, dtype=np.int64), 0
     for r in range(comm.size):
         if r == comm.rank or counts[r] == 0:
             continue
-        visited, opened = export_walk(tree.next, tree.rec, allboxes[first[r]:first[r + 1]], plummer)
+        visited, opened, n = union_then_groups(tree, allboxes[first[r]:first[r + 1]], plummer)
+        walked += n
         msgs.append(pack_let(tree, visited, opened))
         sizes[r] = len(msgs[-1])
     got, from_rank = comm.alltoallv("gravity", np.concatenate(msgs) if msgs else np.zeros(0), sizes)
@@ -243,7 +264,7 @@ def let_field(comm: Comm, tree, targets: np.ndarray | None = None, points: np.nd
             at += from_rank[r]
     if stats is not None:
         stats.update(let_nodes=sum(int(x[0]) for x in lets), let_particles=sum(int(x[1]) for x in lets),
-                     boxes_walked=int(counts.sum() - counts[comm.rank]), seconds_exchange=t_exchange)
+                     boxes_walked=walked, seconds_exchange=t_exchange)
     if m == 0:
         return Field(np.zeros((0, 3)), np.zeros(0))
     acc_s, pot_s = forest_walk(tree, lets, tpos, teps, tself, offset, gnode)

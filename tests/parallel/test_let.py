@@ -15,7 +15,7 @@ from codes.gravity.octree import TreeField
 from codes.ic import plummer
 from codes.parallel import DistributedTreeGravity
 from codes.parallel.comm import Comm
-from codes.parallel.tree import export_walk, forest_walk, group_boxes, pack_let
+from codes.parallel.tree import export_walk, forest_walk, group_boxes, pack_let, union_then_groups
 
 
 def _halves(n=4000, seed=3, **kw):
@@ -61,3 +61,20 @@ def test_one_rank_is_the_serial_tree_code_bit_for_bit():
         a, b = (c.accelerations(targets, positions=p.raw("position") * 1.01) for c in codes)
         assert np.array_equal(a.acceleration, b.acceleration) and np.array_equal(a.potential, b.potential)
     assert codes[0].potential() == codes[1].potential()
+
+
+def test_a_far_receiver_needs_one_walk_of_its_union_box_and_gets_the_whole_trees_bits():
+    p = plummer(4000, seed=3)
+    x, m = p.raw("position"), p.raw("mass")
+    a = x[:, 0] < 0.1
+    tb = TreeField(x[~a], m[~a], 0.01, theta=0.7)
+    whole = pack_let(tb, np.ones(len(tb.next), bool), tb.next == np.arange(len(tb.next)) + 1)
+    far = TreeField(x[a] + [40.0, 0, 0], m[a], 0.01, theta=0.7)  # A's half moved 40 units away
+    visited, opened, walked = union_then_groups(tb, group_boxes(far.rec, far.group_node), True)
+    assert walked == 1 and not opened.any() and visited.sum() < len(tb.next)
+    assert np.array_equal(_walk(far, [pack_let(tb, visited, opened)])[0], _walk(far, [whole])[0])
+    near = TreeField(x[a], m[a], 0.01, theta=0.7)  # touching halves: the walk per group box
+    boxes = group_boxes(near.rec, near.group_node)
+    visited, opened, walked = union_then_groups(tb, boxes, True)
+    assert walked == 1 + len(boxes)
+    assert np.array_equal(_walk(near, [pack_let(tb, visited, opened)])[0], _walk(near, [whole])[0])
