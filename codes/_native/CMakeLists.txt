@@ -51,6 +51,7 @@ nanobind_add_module(_core NB_STATIC
   src/bindings.cpp
   src/dispatch.cpp
   src/direct_sum.cpp
+  src/let_export.cpp
   src/octree.cpp
   src/peak.cpp
   src/tree_gravity.cpp

@@ -51,7 +51,7 @@ from ..gravity import TreeGravity
 from ..interface import Field
 from .comm import Comm, world
 
-__all__ = ["MARGIN", "DistributedTreeGravity", "export_walk", "forest_walk", "group_boxes", "let_field", "pack_let",
+__all__ = ["MARGIN", "DistributedTreeGravity", "export_walk", "export_walk_numpy", "forest_walk", "group_boxes", "let_field", "pack_let",
            "union_then_groups"]
 
 # rec columns (codes/_native/include/codes/tree_gravity.hpp, enum Rec)
@@ -79,6 +79,19 @@ def _point_boxes(tpos: np.ndarray, teps: np.ndarray, offset: np.ndarray) -> np.n
 def export_walk(nxt: np.ndarray, rec: np.ndarray, boxes: np.ndarray, plummer: bool,
                 margin: float = MARGIN) -> tuple[np.ndarray, np.ndarray]:
     """(visited, opened): the nodes the serial walk visits for any of ``boxes``, and the leaves it opens.
+
+    Compiled (codes/_native/src/let_export.cpp: the walk per box); the
+    NumPy twin :func:`export_walk_numpy` gives the same arrays."""
+    visited = np.zeros(len(nxt), dtype=np.uint8)
+    opened = np.zeros(len(nxt), dtype=np.uint8)
+    _core.let_export_walk(np.ascontiguousarray(nxt, dtype=np.int64), np.ascontiguousarray(rec),
+                          np.ascontiguousarray(boxes, dtype=np.float64).reshape(-1, 7), plummer, margin, visited, opened)
+    return visited.view(bool), opened.view(bool)
+
+
+def export_walk_numpy(nxt: np.ndarray, rec: np.ndarray, boxes: np.ndarray, plummer: bool,
+                      margin: float = MARGIN) -> tuple[np.ndarray, np.ndarray]:
+    """The NumPy twin of :func:`export_walk`.
 
     The walk of tree_gravity.cpp for every box at once, level by level over
     (node, box) pairs: a node is used whole when d2(com, box) > open2 and the

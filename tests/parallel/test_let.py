@@ -15,7 +15,7 @@ from codes.gravity.octree import TreeField
 from codes.ic import plummer
 from codes.parallel import DistributedTreeGravity
 from codes.parallel.comm import Comm
-from codes.parallel.tree import export_walk, forest_walk, group_boxes, pack_let, union_then_groups
+from codes.parallel.tree import export_walk, export_walk_numpy, forest_walk, group_boxes, pack_let, union_then_groups
 
 
 def _halves(n=4000, seed=3, **kw):
@@ -78,3 +78,14 @@ def test_a_far_receiver_needs_one_walk_of_its_union_box_and_gets_the_whole_trees
     visited, opened, walked = union_then_groups(tb, boxes, True)
     assert walked == 1 + len(boxes)
     assert np.array_equal(_walk(near, [pack_let(tb, visited, opened)])[0], _walk(near, [whole])[0])
+
+
+@pytest.mark.parametrize("softening", ["plummer", "spline"])
+def test_the_compiled_export_walk_equals_its_numpy_twin(softening):
+    ta, tb = _halves(theta=0.5, softening=softening)
+    boxes = group_boxes(ta.rec, ta.group_node)
+    for b in (boxes, boxes[:1], boxes[:0]):
+        got, twin = export_walk(tb.next, tb.rec, b, softening == "plummer"), \
+            export_walk_numpy(tb.next, tb.rec, b, softening == "plummer")
+        assert all(np.array_equal(x, y) for x, y in zip(got, twin, strict=True))
+    assert got[0].sum() == 0 and export_walk(tb.next, tb.rec, boxes, True)[0].sum() > 1

@@ -5,7 +5,7 @@ rank builds the same Plummer sphere (seeded), keeps its domain of it
 (Decomposition) and compares the LET field at its particles with the serial
 oracles it computes itself over all particles: the direct sum and the serial
 tree. Prints one JSON line (rank 0: the measured errors and interaction
-counts, summed over ranks) and "ALL OK".
+counts, summed over ranks; errors and LET shares also as the largest over ranks) and "ALL OK".
 """
 
 import json
@@ -102,10 +102,13 @@ def main():
     solo = let_field(comm, tree, sub if r == 0 else np.zeros(0, dtype=np.int64))
     if r == 0:
         assert np.array_equal(solo.acceleration, f.acceleration[sub]), "one active rank gets other forces"
+    keys = ("theta0_plummer_err", "theta0_spline_err", "let_particle_share", "let_node_share")
+    most = comm.allreduce("check", np.array([out[k] for k in keys]), op="max")
+    out.update({f"{k}_max_over_ranks": float(v) for k, v in zip(keys, most, strict=True)})
     out["counters"] = comm.report()
-    print(json.dumps(out), flush=True)
     comm.allreduce("check", np.array([1]))
     if r == 0:
+        print(json.dumps(out), flush=True)
         print("ALL OK", flush=True)
 
 

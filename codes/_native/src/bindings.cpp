@@ -16,6 +16,7 @@
 
 #include "codes/direct_sum.hpp"
 #include "codes/kernels.hpp"
+#include "codes/let_export.hpp"
 #include "codes/octree.hpp"
 #include "codes/peak.hpp"
 #include "codes/tree_gravity.hpp"
@@ -371,6 +372,25 @@ static int max_threads() {
 #endif
 }
 
+// ---------------------------------------------------------------- LET export (codes/parallel/tree.py)
+static void let_export_walk(Idx next, nb::ndarray<const double, nb::shape<-1, tree_gravity::rec_width>, nb::c_contig,
+                                                  nb::device::cpu> rec,
+                            nb::ndarray<const double, nb::shape<-1, 7>, nb::c_contig, nb::device::cpu> boxes,
+                            bool plummer, double margin,
+                            nb::ndarray<std::uint8_t, nb::shape<-1>, nb::c_contig, nb::device::cpu> visited,
+                            nb::ndarray<std::uint8_t, nb::shape<-1>, nb::c_contig, nb::device::cpu> opened) {
+  const std::size_t n = next.shape(0);
+  need_rows("rec", rec.shape(0), n);
+  need_rows("visited", visited.shape(0), n);
+  need_rows("opened", opened.shape(0), n);
+  for (std::size_t i = 0; i < n; ++i)
+    if (next.data()[i] <= static_cast<std::int64_t>(i) || next.data()[i] > static_cast<std::int64_t>(n))
+      throw std::invalid_argument("next must point past each node and within the tree");
+  nb::gil_scoped_release release;
+  let_export::walk(static_cast<std::int64_t>(n), next.data(), rec.data(), static_cast<std::int64_t>(boxes.shape(0)),
+                   boxes.data(), plummer, margin, visited.data(), opened.data());
+}
+
 NB_MODULE(_core, m) {
   m.attr("tree_rec_width") = tree_gravity::rec_width;
   m.doc() = "Compiled kernels of the codes package (pure functions over flat float64 arrays).";
@@ -449,6 +469,11 @@ NB_MODULE(_core, m) {
         nb::arg("group_node").none().noconvert(),
         nb::arg("acc").noconvert(), nb::arg("pot").noconvert(),
         "Group tree walk: accelerations and potentials of grouped targets; returns (n_pp, n_pn).");
+  // LET export (codes/parallel/tree.py; NumPy twin export_walk_numpy)
+  m.def("let_export_walk", &let_export_walk, nb::arg("next").noconvert(), nb::arg("rec").noconvert(),
+        nb::arg("boxes").noconvert(), nb::arg("plummer"), nb::arg("margin"), nb::arg("visited").noconvert(),
+        nb::arg("opened").noconvert(),
+        "Nodes the serial group walk visits for any of the boxes, and the leaves it opens (sets, never clears).");
   // SPH
   m.def("sph_density", &sph_density, nb::arg("kernel"), nb::arg("n_ngb"), nb::arg("tol"), nb::arg("max_iter"),
         nb::arg("max_ngb"), nb::arg("periodic"), nb::arg("box").noconvert(), nb::arg("threads"),
