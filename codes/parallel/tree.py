@@ -230,7 +230,11 @@ def let_field(comm: Comm, tree, targets: np.ndarray | None = None, points: np.nd
     plummer = tree.softening == "plummer"
     t0 = _time.perf_counter()
     if points is None:
-        idx = np.arange(tree.n, dtype=np.int64) if targets is None else np.asarray(targets, dtype=np.int64)
+        idx = np.arange(tree.n, dtype=np.int64) if targets is None else np.asarray(targets)
+        if idx.ndim != 1 or not (idx.size == 0 or np.issubdtype(idx.dtype, np.integer)):
+            raise ParticleError(f"targets must be a 1-d array of particle indices, got shape {idx.shape}, "
+                                f"dtype {idx.dtype}")
+        idx = idx.astype(np.int64, copy=False)
         if idx.size and (idx.min() < 0 or idx.max() >= tree.n):
             raise ParticleError(f"target index out of range 0..{tree.n - 1}")
         if idx.size:
@@ -332,10 +336,12 @@ class DistributedTreeGravity(TreeGravity):
     def field_at(self, points) -> Field:
         if self.comm.size == 1:
             return super().field_at(points)
+        p = np.ascontiguousarray(points, dtype=np.float64)
+        if p.ndim != 2 or p.shape[1] != 3 or not np.isfinite(p).all():
+            raise ParticleError(f"{self.name}.field_at: points must be finite with shape (M, 3), got {p.shape}")
         t = self._local_tree()
         t0 = _time.perf_counter()
-        f = let_field(self.comm, t, points=np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3),
-                      points_eps=float(self.parameters.epsilon))
+        f = let_field(self.comm, t, points=p, points_eps=float(self.parameters.epsilon))
         self._count(t0)
         return f
 
