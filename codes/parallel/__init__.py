@@ -9,6 +9,7 @@ from .comm import Comm, PhaseCounters, world
 from .decompose import BITS, Decomposition, morton_keys
 from .gravity import ring_direct_field
 from .halos import Halo, build_halo
+from .tree import DistributedTreeGravity, let_field
 
 __all__ = ["Comm", "PhaseCounters", "world", "Decomposition", "morton_keys", "BITS", "ring_direct_field", "Halo",
-           "build_halo"]
+           "build_halo", "DistributedTreeGravity", "let_field"]

@@ -16,12 +16,13 @@ inside the call (waiting included): the counts a scaling model needs.
 
 from __future__ import annotations
 
+import os
 import time as _time
 from dataclasses import asdict, dataclass
 
 import numpy as np
 
-__all__ = ["Comm", "PhaseCounters", "world"]
+__all__ = ["Comm", "PhaseCounters", "launched_rank", "launched_ranks", "world"]
 
 
 @dataclass
@@ -79,21 +80,41 @@ class Comm:
         self._book(phase, self.size - 1, a.nbytes * (self.size - 1), 1, t0)
         return out
 
-    def allgatherv(self, phase: str, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Every rank's rows, concatenated in rank order, and the row count of each rank."""
+    def allgather(self, phase: str, values) -> np.ndarray:
+        """Every rank's equally shaped ``values``, stacked in rank order (one Allgather)."""
         a = np.ascontiguousarray(values)
         t0 = _time.perf_counter()
         if self._c is None:
-            return a.copy(), np.array([len(a)], dtype=np.int64)
-        counts = np.empty(self.size, dtype=np.int64)
-        self._c.Allgather(np.array([len(a)], dtype=np.int64), counts)
+            return a.copy()
+        out = np.empty((self.size,) + a.shape, dtype=a.dtype)
+        self._c.Allgather(a, out)
+        self._book(phase, self.size - 1, a.nbytes * (self.size - 1), 1, t0)
+        return out.reshape((self.size * a.shape[0],) + a.shape[1:]) if a.ndim else out
+
+    def allgatherv(self, phase: str, values: np.ndarray, counts: np.ndarray | None = None):
+        """Every rank's rows, concatenated in rank order, and the row count of each rank.
+
+        ``counts``: every rank's row count when the caller already has them
+        (then only the data moves, and only the rows come back)."""
+        a = np.ascontiguousarray(values)
+        t0 = _time.perf_counter()
+        if self._c is None:
+            return a.copy() if counts is not None else (a.copy(), np.array([len(a)], dtype=np.int64))
+        known = counts is not None
+        if not known:
+            counts = np.empty(self.size, dtype=np.int64)
+            self._c.Allgather(np.array([len(a)], dtype=np.int64), counts)
+        counts = np.asarray(counts, dtype=np.int64)
+        if counts[self.rank] != len(a):
+            raise ValueError(f"allgatherv: this rank has {len(a)} rows, counts say {counts[self.rank]}")
         width = int(np.prod(a.shape[1:], dtype=np.int64))
         out = np.empty((int(counts.sum()),) + a.shape[1:], dtype=a.dtype)
         sizes = counts * width
         displ = np.concatenate([[0], np.cumsum(sizes)[:-1]])
         self._c.Allgatherv(a, [out, (sizes, displ)])
-        self._book(phase, 2 * (self.size - 1), (8 + a.nbytes) * (self.size - 1), 2, t0)
-        return out, counts
+        rounds = 1 if known else 2
+        self._book(phase, rounds * (self.size - 1), (a.nbytes + (0 if known else 8)) * (self.size - 1), rounds, t0)
+        return out if known else (out, counts)
 
     def alltoallv(self, phase: str, values: np.ndarray, send_counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Send rows ``values[displ[r]:displ[r] + send_counts[r]]`` to rank r; rows received, in rank order, and
@@ -133,8 +154,57 @@ class Comm:
         return out
 
 
+    # ------------------------------------------------------------------ measurement (bridge/bench/comm.py)
+    def pingpong(self, nbytes: int, repeats: int) -> float:
+        """Seconds of one message of ``nbytes`` from rank 0 to 1: half the mean round trip (others wait)."""
+        if self._c is None:
+            raise ValueError("pingpong needs two ranks or more (mpiexec -n 2)")
+        buf = np.zeros(max(int(nbytes), 1), dtype=np.uint8)
+        self._c.Barrier()
+        t0 = _time.perf_counter()
+        if self.rank < 2:
+            peer = 1 - self.rank
+            for _ in range(repeats):
+                if self.rank == 0:
+                    self._c.Send(buf, dest=peer)
+                    self._c.Recv(buf, source=peer)
+                else:
+                    self._c.Recv(buf, source=peer)
+                    self._c.Send(buf, dest=peer)
+        dt = np.array([(_time.perf_counter() - t0) / (2 * repeats)])
+        self._c.Bcast(dt, root=0)
+        return float(dt[0])
+
+
+# what MPI launchers put in each rank's environment (MPICH/Hydra's PMI, Open MPI, PMIx, Slurm's srun)
+_LAUNCHER_SIZE = ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE", "PMIX_SIZE", "SLURM_NTASKS")
+
+
+def launched_ranks() -> int:
+    """How many ranks the launcher started (1 when not under mpiexec); reads the environment, not MPI."""
+    for k in _LAUNCHER_SIZE:
+        v = os.environ.get(k, "")
+        if v.isdigit():
+            return int(v)
+    return 1
+
+
+def launched_rank() -> int:
+    """This process's rank as the launcher set it (0 when not under mpiexec); reads the environment, not MPI."""
+    for k in ("PMI_RANK", "OMPI_COMM_WORLD_RANK", "PMIX_RANK", "SLURM_PROCID"):
+        v = os.environ.get(k, "")
+        if v.isdigit():
+            return int(v)
+    return 0
+
+
 def world() -> Comm:
-    """The communicator of this run: all ranks under mpiexec, a serial one otherwise."""
+    """The communicator of this run: all ranks under mpiexec, a serial one otherwise.
+
+    Outside an MPI launcher (or with one rank) mpi4py is not even imported,
+    so a serial run is the serial code and starts no MPI runtime."""
+    if launched_ranks() <= 1:
+        return Comm(None)
     try:
         from mpi4py import MPI
     except ImportError:
