@@ -6,13 +6,14 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "docs" / "results"
-JOBS = runpy.run_path(str(RESULTS / "regenerate.py"))["JOBS"]
+_REGEN = runpy.run_path(str(RESULTS / "regenerate.py"))
+JOBS, LEGACY = _REGEN["JOBS"], _REGEN["LEGACY"]
 
 
 def test_every_stored_result_is_the_output_of_a_job_and_every_output_is_stored():
     stored = {p.name for p in RESULTS.iterdir() if p.suffix in (".json", ".png")}
     made = {o for job in JOBS.values() for o in job.outputs}
-    assert stored - made == set(), "results no job makes (add a job to docs/results/regenerate.py or remove them)"
+    assert stored - made - set(LEGACY) == set(), "results no job makes (add a job to regenerate.py or remove them)"
     missing = {o for o in made if not (RESULTS / o).exists()}
     assert missing == set(), "jobs whose output is not stored: run `python docs/results/regenerate.py NAME`"
 
@@ -35,6 +36,16 @@ def test_every_job_output_is_quoted_by_its_page_and_names_its_command_and_machin
                     assert where["command"] == "python -m bridge " + " ".join(job.argv[2:]), (name, where)
 
 
+def test_every_legacy_result_is_quoted_with_the_commit_it_was_measured_at():
+    pages = {p.name: p.read_text() for p in (ROOT / "docs").rglob("*.md")} | {"README.md": (ROOT / "README.md").read_text()}
+    for name, commit in LEGACY.items():
+        assert (RESULTS / name).exists(), f"{name} is listed as legacy but not stored: remove it from LEGACY"
+        quoting = [p for p, text in pages.items() if name in text]
+        assert quoting, f"no page quotes {name}: remove it"
+        for p in quoting:
+            assert f"commit {commit}" in pages[p], f"{p} quotes {name} without naming the commit it was measured at"
+
+
 def test_run_json_stores_the_command_machine_kernels_and_commit(tmp_path, monkeypatch):
     from bridge.__main__ import main
 
@@ -45,4 +56,4 @@ def test_run_json_stores_the_command_machine_kernels_and_commit(tmp_path, monkey
     where = run["provenance"]
     assert where["command"] == "python -m bridge " + " ".join(argv)
     assert where["machine"] and where["kernels"] in ("scalar", "avx2", "avx512", "neon") and where["threads"] >= 1
-    assert set(where) == {"command", "machine", "kernels", "threads", "commit", "date"}
+    assert set(where) == {"command", "machine", "kernels", "threads", "commit", "load_average", "date"}

@@ -48,7 +48,7 @@ def _commit() -> str | None:
 
 
 def provenance(argv: list[str] | None = None) -> dict:
-    """Where a stored result came from: the command, the machine, the kernels, the threads, the commit, the date.
+    """Where a stored result came from: the command, machine, kernels, threads, commit, load average and date.
 
     Written into every ``--json`` result so that a number in docs/ names its command and machine.
     """
@@ -59,5 +59,13 @@ def provenance(argv: list[str] | None = None) -> dict:
     return {"command": " ".join(["python -m bridge", *args]),
             "machine": f"{cpu_name()}, {os.cpu_count()} CPUs, {platform.machine()}",
             "kernels": i["isa"], "threads": int(os.environ.get("OMP_NUM_THREADS") or i["max_threads"]),
-            "commit": _commit(),
+            "commit": _commit(), "load_average": _load(),
             "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")}
+
+
+def _load() -> float | None:
+    """The 1-minute load average when the result is written (above the core count: wall times are loaded)."""
+    try:
+        return round(os.getloadavg()[0], 2)
+    except OSError:
+        return None

@@ -77,6 +77,15 @@ JOBS = {
 }
 
 
+LEGACY = {
+    # Stored results measured on older code and not yet rerun: file -> the commit it was measured at. The
+    # page that quotes one names that commit; rerunning its job replaces it (then delete the entry).
+    "galaxy_20k_t10_1thread.json": "642b335",
+    "galaxy_6k_t10_1thread.json": "642b335",
+    "galaxy_20k_t10_2thread_avx2.json": "40e0ad0",
+}
+
+
 def main(names: list[str]) -> int:
     if not names:
         for name, job in JOBS.items():
