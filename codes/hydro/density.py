@@ -8,8 +8,11 @@ Same equations as codes/_native/src/sph.cpp (docs/sph.md):
   div v_i = -1 / (omega_i rho_i) sum_j m_j v_ij . grad_i W_ij(H_i) and |curl v_i| likewise;
 * force: a_i = -sum_j m_j [A_i grad W_ij(H_i) + A_j grad W_ij(H_j) + Pi_ij grad Wbar_ij],
   du_i/dt = A_i sum_j m_j v_ij . grad W_ij(H_i) + 1/2 sum_j m_j Pi_ij v_ij . grad Wbar_ij,
-  A = P / (omega rho^2), Pi_ij = -alpha/2 v_sig w_ij / rho_bar * (B_i + B_j)/2 for
-  w_ij = v_ij . r_hat_ij < 0 (Monaghan 1997; Springel 2005 eq. 14), v_sig = c_i + c_j - 3 w_ij.
+  A = P / (omega rho^2), Pi_ij = -alpha_ij/2 v_sig w_ij / rho_bar * (B_i + B_j)/2 for
+  w_ij = v_ij . r_hat_ij < 0 (Monaghan 1997; Springel 2005 eq. 14), v_sig = c_i + c_j - 3 w_ij,
+  alpha_ij = (alpha_i + alpha_j) / 2 (Morris & Monaghan 1997), plus the conductivity
+  du_i/dt += sum_j m_j alpha_u v_u (u_i - u_j) Fbar_ij / rho_bar (Price 2008), Fbar = (W'(H_i) + W'(H_j)) / 2,
+  v_u = sqrt(|P_i - P_j| / rho_bar) (Price 2008) or |w_ij| (Wadsley et al. 2008).
 
 The density twin iterates H for all particles at once by bisection on
 log H (robust, slow); both converge to the same root to the tolerance.
@@ -68,8 +71,11 @@ def density_numpy(pos, vel, mass, H_guess, kernel_name="cubic", n_ngb=58.0, box=
     return H, rho, omega, divv, np.linalg.norm(curl, axis=1), n_inside
 
 
-def force_numpy(pos, vel, mass, H, rho, A, c, bal, kernel_name="cubic", alpha=1.0, box=None):
-    """(acc (N,3), dudt, vsig) of every particle by brute force."""
+def force_numpy(pos, vel, mass, H, rho, A, c, bal, kernel_name="cubic", alpha=1.0, box=None, u=None, alpha_u=0.0,
+                signal="pressure", gamma=5.0 / 3.0):
+    """(acc (N,3), dudt, vsig) of every particle by brute force; ``alpha`` a number or one per particle;
+    ``u`` needed when ``alpha_u`` > 0 (conductivity, ``signal`` 'pressure' or 'velocity')."""
+    alpha = np.broadcast_to(np.asarray(alpha, dtype=np.float64), np.shape(H))
     d, r = pair_separations(pos, box)
     mass = np.asarray(mass, dtype=np.float64)
     _, Fi, _ = kernel(kernel_name, r, np.asarray(H)[:, None])
@@ -79,13 +85,22 @@ def force_numpy(pos, vel, mass, H, rho, A, c, bal, kernel_name="cubic", alpha=1.
     v = np.asarray(vel, dtype=np.float64)
     w = np.einsum("ijk,ijk->ij", v[:, None, :] - v[None, :, :], rhat)
     sig = c[:, None] + c[None, :] - 3.0 * np.minimum(w, 0.0)
-    Pi = np.where(w < 0, -alpha * 0.5 * sig * w / (0.5 * (rho[:, None] + rho[None, :]))
+    rho_bar = 0.5 * (rho[:, None] + rho[None, :])
+    Pi = np.where(w < 0, -0.5 * (alpha[:, None] + alpha[None, :]) * 0.5 * sig * w / rho_bar
                   * 0.5 * (bal[:, None] + bal[None, :]), 0.0)
     Fbar = 0.5 * (Fi + Fj)
     m = mass[None, :]
     fr = -m * (A[:, None] * Fi + A[None, :] * Fj) - m * Pi * Fbar
     acc = np.einsum("ij,ijk->ik", fr, rhat)
     dudt = (m * A[:, None] * Fi * w).sum(axis=1) + 0.5 * (m * Pi * Fbar * w).sum(axis=1)
+    if alpha_u > 0:
+        u = np.asarray(u, dtype=np.float64)
+        if signal == "pressure":
+            P = (gamma - 1.0) * rho * u
+            vu = np.sqrt(np.abs(P[:, None] - P[None, :]) / rho_bar)
+        else:
+            vu = np.abs(w)
+        dudt = dudt + (m * alpha_u * vu * (u[:, None] - u[None, :]) * Fbar / rho_bar).sum(axis=1)
     near = (r < np.maximum(H[:, None], H[None, :])) & (r > 0)
     vsig = np.maximum(2.0 * c, np.where(near, sig, 0.0).max(axis=1))
     return acc, dudt, vsig

@@ -95,6 +95,7 @@ class _Step:
     divv: np.ndarray | None = None
     curl: np.ndarray | None = None
     bal: np.ndarray | None = None
+    alpha: np.ndarray | None = None  # viscosity alpha at the step end (Morris & Monaghan 1997)
     # force phase
     acc: np.ndarray | None = None
     dudt: np.ndarray | None = None
@@ -124,6 +125,19 @@ def _check_box(v):
 
 def _check_kernel_neighbours(v):
     return None if v is None or (np.isfinite(v) and v > 1) else "must be None (the kernel's default) or > 1"
+
+
+FORMULATIONS = ("density-energy",)
+VISCOSITY_SWITCHES = ("none", "morris-monaghan")
+CONDUCTIVITY_SIGNALS = ("pressure", "velocity")
+
+
+def _check_conductivity(v):
+    if isinstance(v, bool):
+        return None
+    if isinstance(v, (int, float, np.integer, np.floating)) and np.isfinite(v) and v >= 0:
+        return None
+    return "must be True/False or a finite coefficient alpha_u >= 0 (1 is Price 2008's)"
 
 
 def _instance_or_none(cls, hint):
@@ -158,7 +172,22 @@ class SPH(BlockStepHydro):
         Parameter("eos", "ideal", "equation of state", choices=EOS_NAMES),
         Parameter("gamma", 5.0 / 3.0, "adiabatic index of the ideal gas", check=lambda v: None if v > 1 else "must be > 1"),
         Parameter("sound_speed", None, "sound speed of the isothermal EOS", dim=SPEED, check=positive),
-        Parameter("alpha", 1.0, "artificial viscosity strength (Monaghan 1997)", check=non_negative),
+        Parameter("formulation", "density-energy", "SPH formulation: 'density-energy' (grad-h, SH02 eq. 7 for u)",
+                  choices=FORMULATIONS),
+        Parameter("alpha", 1.0, "artificial viscosity strength (Monaghan 1997); with a viscosity_switch its maximum",
+                  check=non_negative),
+        Parameter("viscosity_switch", "none", "time-dependent viscosity: 'none' (constant alpha) or "
+                  "'morris-monaghan' (Morris & Monaghan 1997, alpha between alpha_min and alpha, each particle on "
+                  "its own step)", choices=VISCOSITY_SWITCHES),
+        Parameter("alpha_min", 0.1, "viscosity switch: the alpha it decays to away from shocks (Morris & Monaghan "
+                  "1997: 0.1)", check=non_negative),
+        Parameter("viscosity_decay", 0.1, "viscosity switch: decay rate l in tau = h / (l c) (Morris & Monaghan "
+                  "1997: 0.1-0.2)", check=positive),
+        Parameter("conductivity", False, "artificial conductivity (Price 2008): False/0 off, True = coefficient 1, "
+                  "or the coefficient alpha_u >= 0", check=_check_conductivity),
+        Parameter("conductivity_signal", "pressure", "conductivity's signal velocity: 'pressure' sqrt(|P_i - P_j| / "
+                  "rho) (Price 2008; contacts) or 'velocity' |v_ij . r_ij| (Wadsley et al. 2008; zero in "
+                  "self-gravitating hydrostatic equilibrium)", choices=CONDUCTIVITY_SIGNALS),
         Parameter("balsara", True, "Balsara (1995) switch on the viscosity",
                   check=lambda v: None if isinstance(v, bool) else "must be True or False"),
         Parameter("cfl", 0.3, "Courant factor C_CFL in dt = C_CFL 2h / v_sig",
@@ -549,10 +578,19 @@ class SPH(BlockStepHydro):
             if conv is not None and self.converter is not None and conv != self.converter:
                 raise ParameterError(f"{self.name}.parameters.{name} was built with converter {conv!r}, this code "
                                      f"has {self.converter!r}; build it with the code's converter")
+        if p.viscosity_switch != "none" and p.alpha_min > p.alpha:
+            raise ParameterError(f"{self.name}.parameters.alpha_min = {p.alpha_min} exceeds alpha = {p.alpha} (the "
+                                 "switch's maximum); set alpha_min <= alpha")
         if p.cooling is not None and (p.eos != "ideal" or p.cooling.gamma != p.gamma):
             raise ParameterError(f"{self.name}.parameters.cooling needs eos = 'ideal' with the cooling's gamma "
                                  f"({p.cooling.gamma}); the code has eos = {p.eos!r}, gamma = {p.gamma}: build "
                                  "Cooling(..., gamma=code.parameters.gamma)")
+
+    @property
+    def _alpha_u(self) -> float:
+        """The conductivity coefficient alpha_u (0: off) from parameters.conductivity."""
+        c = self.parameters.conductivity
+        return float(c) if not isinstance(c, bool) else (1.0 if c else 0.0)
 
     @property
     def _n_ngb(self) -> float:
@@ -594,6 +632,7 @@ class SPH(BlockStepHydro):
         self._rho0 = np.ones(n)
         self._omega = np.ones(n)
         self._bal = np.ones(n)
+        self._alpha = np.full(n, float(p.alpha))  # a switch starts at its maximum: shocks in the IC are caught
         self._vsig = np.zeros(n)
         self._t0 = np.zeros(n, dtype=np.int64)
         self._t0f = np.full(n, self._origin)
@@ -656,8 +695,9 @@ class SPH(BlockStepHydro):
         eos = self._eos
         bad = _core.sph_predict(eos.code, float(eos.gamma), float(getattr(eos, "c", 0.0)), self._periodic, self._box,
                                 self._threads(len(self._order), SERIAL_BELOW_N), self._order, float(t), self._t0f, self._x0, self._v0, self._a, self._u0,
-                                self._dudt, self._H0, self._rho0, self._divv, self._omega, self._bal, self._pos_s,
-                                self._vel_s, self._u_s, self._H_s, self._rho_s, self._A_s, self._c_s, self._bal_s)
+                                self._dudt, self._H0, self._rho0, self._divv, self._omega, self._bal, self._alpha,
+                                self._pos_s, self._vel_s, self._u_s, self._H_s, self._rho_s, self._A_s, self._c_s,
+                                self._bal_s, self._alpha_s)
         c.seconds_predict += _time.perf_counter() - t0
         if bad >= 0:
             raise ParticleError(
@@ -820,23 +860,48 @@ class SPH(BlockStepHydro):
         self._A_s[st.slots] = eos.pressure(rho, u) / (omega * rho * rho)
         self._c_s[st.slots] = cs
         self._bal_s[st.slots] = bal
+        st.alpha = self._viscosity_alpha(st, divv, cs, H)
+        self._alpha_s[st.slots] = st.alpha
         t0 = _time.perf_counter()
         _core.sph_node_hmax(self._tree_begin, self._tree_end, self._tree_next, self._H_s, self._hmax,
                             self._threads(len(self._level), SERIAL_BELOW_N))
         c.seconds_tree += _time.perf_counter() - t0
         st.H, st.rho, st.omega, st.divv, st.curl, st.bal = H, rho, omega, divv, curl, bal
 
+    def _viscosity_alpha(self, st: _Step, divv, cs, H) -> np.ndarray:
+        """alpha of the active particles at the step end: constant, or Morris & Monaghan (1997) over their steps.
+
+        MM97 eq. 8-9 with the source (alpha_max - alpha) max(-div v, 0) of Rosswog et al. (2000):
+        d alpha / dt = -(alpha - alpha_min) / tau + S (alpha_max - alpha), tau = h / (l c). Linear in
+        alpha, so with S and tau of the step end it is integrated exactly over each particle's own step
+        dt (stable for any dt, block steps included): alpha = a_eq + (alpha_0 - a_eq) exp(-k dt),
+        k = 1 / tau + S, a_eq = (alpha_min / tau + S alpha_max) / k.
+        """
+        p = self.parameters
+        if p.viscosity_switch == "none":
+            return np.full(len(st.act), float(p.alpha))
+        a_max, a_min = float(p.alpha), float(p.alpha_min)
+        S = np.maximum(-divv, 0.0)
+        inv_tau = p.viscosity_decay * cs / (0.5 * H)
+        k = inv_tau + S
+        with np.errstate(divide="ignore", invalid="ignore"):
+            a_eq = np.where(k > 0, (a_min * inv_tau + S * a_max) / k, self._alpha[st.act])
+        dt = st.t - self._t0f[st.act]
+        return a_eq + (self._alpha[st.act] - a_eq) * np.exp(-k * dt)
+
     def _force(self, st: _Step):
-        """Phase 3: a, du/dt and v_sig of the active particles (Price 2012 eqs. 39-40; Springel 2005 eq. 14)."""
+        """Phase 3: a, du/dt and v_sig of the active particles (Price 2012 eqs. 39-40; Springel 2005 eq. 14;
+        conductivity Price 2008)."""
         p, c = self.parameters, self.counters
         m = len(st.act)
         t0 = _time.perf_counter()
         acc = np.empty((m, 3))
         dudt, vsig = np.empty(m), np.empty(m)
         c.interactions += _core.sph_force(
-            kernel_code(p.kernel), float(p.alpha), self._periodic, self._box, self._threads(m, SERIAL_BELOW_ACTIVE),
+            kernel_code(p.kernel), self._alpha_u, p.conductivity_signal == "pressure", float(p.gamma), self._periodic, self._box, self._threads(m, SERIAL_BELOW_ACTIVE),
             self._tree_begin, self._tree_end, self._tree_next, self._lo, self._hi, self._hmax, st.slots, self._pos_s,
-            self._vel_s, self._mass_s, self._H_s, self._rho_s, self._A_s, self._c_s, self._bal_s, acc, dudt, vsig)
+            self._vel_s, self._mass_s, self._H_s, self._rho_s, self._A_s, self._c_s, self._bal_s, self._alpha_s,
+            self._u_s, acc, dudt, vsig)
         c.force_evaluations += m
         c.seconds_force += _time.perf_counter() - t0
         if not self._eos.evolves_u:
@@ -926,6 +991,7 @@ class SPH(BlockStepHydro):
         self._divv[act] = st.divv
         self._curl[act] = st.curl
         self._bal[act] = st.bal
+        self._alpha[act] = st.alpha
         self._vsig[act] = st.vsig
         self._t0f[act] = st.t
         self._cap[act] = -1

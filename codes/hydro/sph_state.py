@@ -79,6 +79,7 @@ STATE: tuple[StateField, ...] = (
     _p("divv", RATE, "div v at t0f (Price 2012 eq. 101)"),
     _p("curl", RATE, "magnitude of curl v at t0f (Price 2012 eq. 102)"),
     _p("bal", DIMENSIONLESS, "Balsara (1995) factor at t0f"),
+    _p("alpha", DIMENSIONLESS, "viscosity alpha at t0f (constant, or the Morris & Monaghan 1997 switch's)"),
     _p("vsig", SPEED, "largest signal velocity over the neighbours at t0f"),
     # the block step [t0, t1] on the integer timeline
     _p("t0", None, "tick where the step started", dtype=np.int64),
@@ -115,6 +116,7 @@ STATE: tuple[StateField, ...] = (
     _p("A_s", PRESSURE_FACTOR, "P / (Omega rho^2), tree order", kind="derived"),
     _p("c_s", SPEED, "sound speed, tree order", kind="derived"),
     _p("bal_s", DIMENSIONLESS, "Balsara factor, tree order", kind="derived"),
+    _p("alpha_s", DIMENSIONLESS, "viscosity alpha, tree order", kind="derived"),
     _node("lo", "lower corner of each node's particle box (refilled before every walk)", dtype=np.float64,
           shape=(3,), dim=LENGTH, kind="derived"),
     _node("hi", "upper corner of each node's particle box (refilled before every walk)", dtype=np.float64,

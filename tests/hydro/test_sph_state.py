@@ -22,18 +22,22 @@ MEMBERS = {"converter", "parameters", "counters", "particles", "_stopped", "_dir
 FIELDS = ("position", "velocity", "u", "h", "rho")
 
 
-def box_code():
+# the new terms on: the switch's alpha (saved state) and the conductivity
+TERMS = {"viscosity_switch": "morris-monaghan", "conductivity": True}
+
+
+def box_code(**params):
     """A disordered periodic box on three or more levels, with ceilings and a velocity prediction set."""
     p = lattice((10, 10, 10), 0.1, u=1.0, perturb=0.4, seed=3)
     p.u = 1.0 + 0.5 * np.sin(2 * np.pi * p.raw("position")[:, 0])
-    code = SPH(timestep=0.05, box=(1.0, 1.0, 1.0))
+    code = SPH(timestep=0.05, box=(1.0, 1.0, 1.0), **params)
     code.particles.add_particles(p)
     return code
 
 
-def started_box(t=0.1375):
+def started_box(t=0.1375, **params):
     """box_code evolved to t (mid-step for the longer levels), ceilings and velocity prediction set."""
-    code = box_code()
+    code = box_code(**params)
     code.evolve(0.05)
     n = len(code.particles)
     code.set_step_ceiling(np.arange(0, n, 7), 0.01)
@@ -78,10 +82,13 @@ def test_a_checkpoint_holds_exactly_the_saved_fields(tmp_path):
         assert json.loads(h["state/state"].attrs["__keys__"]) == [f.name for f in SAVED]
 
 
-def test_restored_code_has_every_field_and_continues_bit_for_bit(tmp_path):
-    code = started_box()
+@pytest.mark.parametrize("params", [{}, TERMS], ids=["default", "switch+conductivity"])
+def test_restored_code_has_every_field_and_continues_bit_for_bit(tmp_path, params):
+    code = started_box(**params)
+    if params:
+        assert code._alpha.std() > 0.01  # the switch's alpha differs between particles: it is state
     write_checkpoint(tmp_path / "s.h5", code)
-    fresh = box_code()  # built the same way, never evolved
+    fresh = box_code(**params)  # built the same way, never evolved
     restore(fresh, tmp_path / "s.h5")
     # saved fields as written; derived ones rebuilt (node boxes are refilled before every walk)
     assert_fields_equal(fresh, code, SAVED + tuple(f for f in DERIVED if f.rows != "node"))

@@ -16,13 +16,25 @@ def random_gas(rng, n, box):
                      u=rng.uniform(0.5, 1.5, n), h=smoothing_guess(m, 1.0, 32))
 
 
-@pytest.mark.parametrize("kernel", ["cubic", "wendland_c2", "wendland_c4"])
-@pytest.mark.parametrize("box", [None, (1.0, 1.0, 1.0)])
-def test_density_and_forces_match_brute_force(rng, kernel, box):
+CASES = [(k, b, "constant alpha") for k in ("cubic", "wendland_c2", "wendland_c4") for b in (None, (1.0, 1.0, 1.0))]
+CASES += [("cubic", b, signal) for b in (None, (1.0, 1.0, 1.0)) for signal in ("pressure", "velocity")]
+
+
+@pytest.mark.parametrize("kernel,box,terms", CASES)
+def test_density_and_forces_match_brute_force(rng, kernel, box, terms):
     n, ngb = 400, 40.0
-    code = SPH(timestep=0.1, kernel=kernel, n_neighbours=ngb, h_tolerance=1e-12, box=box, threads=2)
+    # with "pressure"/"velocity": a switch's per-particle alpha and conductivity with that signal velocity
+    extra = {} if terms == "constant alpha" else {"conductivity": 0.7, "viscosity_switch": "morris-monaghan",
+                                                  "conductivity_signal": terms}
+    code = SPH(timestep=0.1, kernel=kernel, n_neighbours=ngb, h_tolerance=1e-12, box=box, threads=2, **extra)
     code.particles.add_particles(random_gas(rng, n, None if box is None else np.array(box)))
     code._ensure_state()
+    alpha = code.parameters.alpha
+    if terms != "constant alpha":  # a switch's per-particle alpha: the force again with random alpha
+        code._alpha[:] = rng.uniform(0.05, 1.0, n)
+        code._advance(0, np.arange(n, dtype=np.int64), initial=True)  # dt = 0: alpha kept (to round-off)
+        alpha = code._alpha.copy()
+        assert alpha.std() > 0.2
     x, v, m, u = code._x0, code._v0, code._mass, code._u0
     L = None if box is None else np.array(box)
     H, rho, omega, divv, curl, n_in = density_numpy(x, v, m, code._H0, kernel, ngb, L)
@@ -36,7 +48,8 @@ def test_density_and_forces_match_brute_force(rng, kernel, box):
     c = eos.sound_speed(u)
     bal = np.abs(divv) / (np.abs(divv) + curl + 1e-4 * c / (0.5 * H) + 1e-300)
     A = eos.pressure(rho, u) / (omega * rho**2)
-    acc, dudt, vsig = force_numpy(x, v, m, H, rho, A, c, bal, kernel, code.parameters.alpha, L)
+    acc, dudt, vsig = force_numpy(x, v, m, H, rho, A, c, bal, kernel, alpha, L, u=u, alpha_u=code._alpha_u,
+                                  signal=code.parameters.conductivity_signal, gamma=code.parameters.gamma)
     rms = np.sqrt(np.mean(acc**2))
     assert np.max(np.abs(code._a - acc)) < tol("sph.twin_force_rel") * rms
     assert np.max(np.abs(code._dudt - dudt)) < tol("sph.twin_force_rel") * np.sqrt(np.mean(dudt**2))

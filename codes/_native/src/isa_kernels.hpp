@@ -23,8 +23,8 @@ std::int64_t density(const DensityParams& p, const TreeView& tree, std::int64_t 
 std::int64_t force(const ForceParams& p, const TreeView& tree, std::int64_t m,
                    const std::int64_t* tslot, const double* pos_s, const double* vel_s,
                    const double* mass_s, const double* H_s, const double* rho_s,
-                   const double* A_s, const double* c_s, const double* bal_s,
-                   double* acc, double* dudt, double* vsig);
+                   const double* A_s, const double* c_s, const double* bal_s, const double* alpha_s,
+                   const double* u_s, double* acc, double* dudt, double* vsig);
 std::int64_t limiter_scatter(const Box& box, const TreeView& tree, std::int64_t m,
                              const std::int64_t* tslot, const std::int64_t* level,
                              const double* pos_s, const double* H_s, std::int64_t* maxlev_s,

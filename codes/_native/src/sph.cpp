@@ -505,9 +505,10 @@ template <Kernel K>
 std::int64_t force_impl(const ForceParams& p, const TreeView& tree, std::int64_t m,
                         const std::int64_t* tslot, const double* pos_s, const double* vel_s,
                         const double* mass_s, const double* H_s, const double* rho_s,
-                        const double* A_s, const double* c_s, const double* bal_s, double* acc,
-                        double* dudt, double* vsig) {
+                        const double* A_s, const double* c_s, const double* bal_s, const double* alpha_s,
+                        const double* u_s, double* acc, double* dudt, double* vsig) {
   const Box& b = p.box;
+  const bool conduct = p.alpha_u > 0;
   const double s = sigma(K);
   std::int64_t pairs = 0;
   std::vector<double> radius(static_cast<std::size_t>(m));
@@ -531,7 +532,8 @@ std::int64_t force_impl(const ForceParams& p, const TreeView& tree, std::int64_t
         const std::int64_t i = tslot[t];
         const double* x = pos_s + 3 * i;
         const double* vi = vel_s + 3 * i;
-        const double Hi = H_s[i], Ai = A_s[i], ci = c_s[i], rhoi = rho_s[i], bi = bal_s[i];
+        const double Hi = H_s[i], Ai = A_s[i], ci = c_s[i], rhoi = rho_s[i], bi = bal_s[i], ai = alpha_s[i];
+        const double ui = u_s[i];
         const double Hinv_i = 1.0 / Hi;
         double ax = 0, ay = 0, az = 0, du = 0, vs = 2.0 * ci;
         candidate_r2(b, cand, x);
@@ -565,12 +567,23 @@ std::int64_t force_impl(const ForceParams& p, const TreeView& tree, std::int64_t
           double sig = ci + c_s[j];
           if (w < 0) {
             sig -= 3.0 * w;  // Monaghan 1997 signal velocity
-            // Pi_ij = -alpha/2 v_sig w / rho_bar, Balsara-limited (Springel 2005 eq. 14)
-            const double Pi =
-                -p.alpha * 0.5 * sig * w / (0.5 * (rhoi + rho_s[j])) * 0.5 * (bi + bal_s[j]);
+            // Pi_ij = -alpha_ij/2 v_sig w / rho_bar, Balsara-limited (Springel 2005 eq. 14), with the pair's
+            // mean alpha_ij = (alpha_i + alpha_j)/2 (Morris & Monaghan 1997; = alpha when constant)
+            const double Pi = -(0.5 * (ai + alpha_s[j])) * 0.5 * sig * w / (0.5 * (rhoi + rho_s[j])) * 0.5 *
+                              (bi + bal_s[j]);
             const double Fbar = 0.5 * (Fi + Fj);
             fr -= mj * Pi * Fbar;
             du += 0.5 * mj * Pi * Fbar * w;
+          }
+          if (conduct) {
+            // artificial conductivity (Price 2008, sec. 4): du_i/dt += sum_j m_j alpha_u v_u (u_i - u_j) Fbar / rho_bar,
+            // signal velocity v_u = sqrt(|P_i - P_j| / rho_bar) (Price 2008), or |v_ij . r_hat| (Wadsley et al. 2008),
+            // zero in hydrostatic equilibrium; antisymmetric in (i, j), so sum m du/dt is unchanged
+            const double rho_bar = 0.5 * (rhoi + rho_s[j]);
+            const double vu = p.conduct_pressure
+                                  ? std::sqrt(std::fabs(p.gm1 * (rhoi * ui - rho_s[j] * u_s[j])) / rho_bar)
+                                  : std::fabs(w);
+            du += mj * p.alpha_u * vu * (ui - u_s[j]) * (0.5 * (Fi + Fj)) / rho_bar;
           }
           if (sig > vs) vs = sig;
           ax += fr * dx * rinv;
@@ -593,18 +606,18 @@ std::int64_t force_impl(const ForceParams& p, const TreeView& tree, std::int64_t
 std::int64_t force(const ForceParams& p, const TreeView& tree, std::int64_t m,
                    const std::int64_t* tslot, const double* pos_s, const double* vel_s,
                    const double* mass_s, const double* H_s, const double* rho_s,
-                   const double* A_s, const double* c_s, const double* bal_s, double* acc,
-                   double* dudt, double* vsig) {
+                   const double* A_s, const double* c_s, const double* bal_s, const double* alpha_s,
+                   const double* u_s, double* acc, double* dudt, double* vsig) {
   switch (p.kernel) {  // one instantiation per kernel: no switch in the pair loop
     case Kernel::cubic:
       return force_impl<Kernel::cubic>(p, tree, m, tslot, pos_s, vel_s, mass_s, H_s, rho_s, A_s, c_s,
-                                       bal_s, acc, dudt, vsig);
+                                       bal_s, alpha_s, u_s, acc, dudt, vsig);
     case Kernel::wendland_c2:
       return force_impl<Kernel::wendland_c2>(p, tree, m, tslot, pos_s, vel_s, mass_s, H_s, rho_s, A_s,
-                                             c_s, bal_s, acc, dudt, vsig);
+                                             c_s, bal_s, alpha_s, u_s, acc, dudt, vsig);
     default:
       return force_impl<Kernel::wendland_c4>(p, tree, m, tslot, pos_s, vel_s, mass_s, H_s, rho_s, A_s,
-                                             c_s, bal_s, acc, dudt, vsig);
+                                             c_s, bal_s, alpha_s, u_s, acc, dudt, vsig);
   }
 }
 
@@ -613,9 +626,9 @@ std::int64_t force(const ForceParams& p, const TreeView& tree, std::int64_t m,
 std::int64_t predict(const PredictParams& p, std::int64_t n, const std::int64_t* order, double t,
                      const double* t0, const double* x0, const double* v0, const double* a,
                      const double* u0, const double* dudt, const double* H0, const double* rho0,
-                     const double* divv, const double* omega, const double* bal, double* pos_s,
-                     double* vel_s, double* u_s, double* H_s, double* rho_s, double* A_s,
-                     double* c_s, double* bal_s) {
+                     const double* divv, const double* omega, const double* bal, const double* alpha,
+                     double* pos_s, double* vel_s, double* u_s, double* H_s, double* rho_s, double* A_s,
+                     double* c_s, double* bal_s, double* alpha_s) {
   std::int64_t bad = n;
   const double gm1 = p.gamma - 1.0;
 #if defined(CODES_HAVE_OPENMP)
@@ -653,6 +666,7 @@ std::int64_t predict(const PredictParams& p, std::int64_t n, const std::int64_t*
     A_s[k] = P / (omega[j] * rho * rho);
     c_s[k] = cs;
     bal_s[k] = bal[j];
+    alpha_s[k] = alpha[j];
   }
   return bad == n ? -1 : bad;
 }
@@ -734,10 +748,10 @@ std::int64_t density(const DensityParams& p, const TreeView& tree, std::int64_t 
 std::int64_t force(const ForceParams& p, const TreeView& tree, std::int64_t m,
                    const std::int64_t* tslot, const double* pos_s, const double* vel_s,
                    const double* mass_s, const double* H_s, const double* rho_s,
-                   const double* A_s, const double* c_s, const double* bal_s,
-                   double* acc, double* dudt, double* vsig) {
-  return codes::active().sph_force(p, tree, m, tslot, pos_s, vel_s, mass_s, H_s, rho_s, A_s, c_s, bal_s, acc,
-                                   dudt, vsig);
+                   const double* A_s, const double* c_s, const double* bal_s, const double* alpha_s,
+                   const double* u_s, double* acc, double* dudt, double* vsig) {
+  return codes::active().sph_force(p, tree, m, tslot, pos_s, vel_s, mass_s, H_s, rho_s, A_s, c_s, bal_s,
+                                   alpha_s, u_s, acc, dudt, vsig);
 }
 
 std::int64_t limiter_scatter(const Box& box, const TreeView& tree, std::int64_t m,
@@ -750,11 +764,11 @@ std::int64_t limiter_scatter(const Box& box, const TreeView& tree, std::int64_t 
 std::int64_t predict(const PredictParams& p, std::int64_t n, const std::int64_t* order, double t,
                      const double* t0, const double* x0, const double* v0, const double* a,
                      const double* u0, const double* dudt, const double* H0, const double* rho0,
-                     const double* divv, const double* omega, const double* bal, double* pos_s,
-                     double* vel_s, double* u_s, double* H_s, double* rho_s, double* A_s,
-                     double* c_s, double* bal_s) {
-  return CODES_ISA::predict(p, n, order, t, t0, x0, v0, a, u0, dudt, H0, rho0, divv, omega, bal, pos_s, vel_s,
-                            u_s, H_s, rho_s, A_s, c_s, bal_s);
+                     const double* divv, const double* omega, const double* bal, const double* alpha,
+                     double* pos_s, double* vel_s, double* u_s, double* H_s, double* rho_s, double* A_s,
+                     double* c_s, double* bal_s, double* alpha_s) {
+  return CODES_ISA::predict(p, n, order, t, t0, x0, v0, a, u0, dudt, H0, rho0, divv, omega, bal, alpha, pos_s,
+                            vel_s, u_s, H_s, rho_s, A_s, c_s, bal_s, alpha_s);
 }
 
 void node_hmax(std::int64_t n_nodes, const std::int64_t* begin, const std::int64_t* end,

@@ -64,7 +64,9 @@ std::int64_t density(const DensityParams& p, const TreeView& tree, std::int64_t 
 
 struct ForceParams {
   Kernel kernel = Kernel::cubic;
-  double alpha = 1.0;      // artificial viscosity (Monaghan 1997; Springel 2005 eq. 14)
+  double alpha_u = 0.0;    // artificial conductivity (Price 2008, sec. 4; 0: off)
+  bool conduct_pressure = false;  // its signal velocity: sqrt(|P_i - P_j| / rho_bar) (Price 2008), else |v_ij . r_hat|
+  double gm1 = 2.0 / 3.0;  // gamma - 1 of the ideal gas (P = gm1 rho u, for the pressure signal)
   Box box;
   int threads = 0;
 };
@@ -72,15 +74,18 @@ struct ForceParams {
 // Force loop for targets tslot[0..m): pressure gradient of the grad-h
 // density-energy formulation (Springel & Hernquist 2002 eq. 7 written for u;
 // Price 2012 eqs. 39-40) plus signal-velocity viscosity with the Balsara
-// factor, over all j with r_ij < max(H_i, H_j) (tree.hmax must be current).
-// A_s = P / (omega rho^2), c_s = sound speed, bal_s = Balsara factor.
+// factor and per-particle alpha_s (pair value (alpha_i + alpha_j) / 2), over all j
+// with r_ij < max(H_i, H_j) (tree.hmax must be current), plus, when p.alpha_u > 0,
+// artificial conductivity of u_s (Price 2008) with signal velocity sqrt(|P_i - P_j| / rho_bar)
+// or |v_ij . r_hat| (Wadsley et al. 2008). A_s = P / (omega rho^2), c_s = sound speed,
+// bal_s = Balsara factor.
 // Writes acc (m,3), dudt (m), vsig (m) = max_j (c_i + c_j - 3 min(w_ij, 0)).
 // Returns the number of pair evaluations done.
 std::int64_t force(const ForceParams& p, const TreeView& tree, std::int64_t m,
                    const std::int64_t* tslot, const double* pos_s, const double* vel_s,
                    const double* mass_s, const double* H_s, const double* rho_s,
-                   const double* A_s, const double* c_s, const double* bal_s,
-                   double* acc, double* dudt, double* vsig);
+                   const double* A_s, const double* c_s, const double* bal_s, const double* alpha_s,
+                   const double* u_s, double* acc, double* dudt, double* vsig);
 
 struct PredictParams {
   Eos eos = Eos::ideal;
@@ -96,14 +101,14 @@ struct PredictParams {
 //   u = u0 + dudt d, H = H0 exp(d divv / 3), rho = rho0 exp(-d divv),
 // written in slot order (slot k holds particle order[k]), with
 // A = P / (omega rho^2) and c from the equation of state and the Balsara
-// factor copied. Returns the first particle whose predicted u is negative or
+// factor and viscosity alpha copied. Returns the first particle whose predicted u is negative or
 // not finite, or -1.
 std::int64_t predict(const PredictParams& p, std::int64_t n, const std::int64_t* order, double t,
                      const double* t0, const double* x0, const double* v0, const double* a,
                      const double* u0, const double* dudt, const double* H0, const double* rho0,
-                     const double* divv, const double* omega, const double* bal,
+                     const double* divv, const double* omega, const double* bal, const double* alpha,
                      double* pos_s, double* vel_s, double* u_s, double* H_s, double* rho_s,
-                     double* A_s, double* c_s, double* bal_s);
+                     double* A_s, double* c_s, double* bal_s, double* alpha_s);
 
 // Per-node maximum of H_s over the node's slots (leaves from their slots,
 // internal nodes from their children, in reverse pre-order).
