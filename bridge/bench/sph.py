@@ -9,7 +9,10 @@ fixed seed, periodic unit box, u = 1, cubic spline, 58 neighbours) it times:
 * steps with 1% and 0.1% of N active (random, fixed seed), and their cost
   relative to the full step, with the O(N) part (predictor + node boxes +
   h_max + the NumPy bookkeeping) measured separately;
-* PySPH's equivalent scheme in the same run where ``bridge.bench.peers`` offers it.
+* PySPH's equivalent scheme in the same run where ``bridge.bench.peers`` offers it;
+* the cost of the optional terms: full steps with ``viscosity_switch`` and
+  ``conductivity`` on against the defaults, alternated in the same run, as the
+  ratio of seconds per particle-update (each repeat's ratio: the spread).
 """
 
 from __future__ import annotations
@@ -27,9 +30,13 @@ from .machine import cpu_name, kernels_line
 __all__ = ["bench_sph"]
 
 
-def _setup(n_side: int, threads: int, seed: int) -> SPH:
+# the optional terms whose cost the bench compares with the defaults
+TERMS = {"viscosity_switch": "morris-monaghan", "conductivity": True}
+
+
+def _setup(n_side: int, threads: int, seed: int, **params) -> SPH:
     p = lattice((n_side,) * 3, 1.0 / n_side, u=1.0, perturb=0.1, seed=seed)
-    code = SPH(timestep=0.01, box=(1.0, 1.0, 1.0), threads=threads)
+    code = SPH(timestep=0.01, box=(1.0, 1.0, 1.0), threads=threads, **params)
     code.particles.add_particles(p)
     code.evolve_model(0.0)  # first density + force of everybody
     return code
@@ -65,6 +72,22 @@ def _pysph_line(n_side: int, seed: int, ours: dict) -> str:
     ratio = f", this code {seconds / mine:.2f}x faster" if mine else ""
     return (f"PySPH GasDScheme, N = {n_side ** 3}, 2 threads: {seconds:.3f} s per density + force evaluation "
             f"({n_side ** 3 / seconds:.3e} updates/s, {ngb:.1f} neighbours){ratio}")
+
+
+def _terms_line(n_side: int, threads: int, seed: int, repeats: int = 5) -> str:
+    """Full steps with TERMS on over the defaults, alternated (same lattice, same thread count)."""
+    codes = {"default": _setup(n_side, threads, seed), "terms": _setup(n_side, threads, seed, **TERMS)}
+    everyone = np.arange(n_side**3, dtype=np.int64)
+    kernel, wall = [], []
+    for _ in range(repeats):
+        r = {k: _timed_step(c, everyone) for k, c in codes.items()}
+        kernel.append((r["terms"]["seconds_density"] + r["terms"]["seconds_force"])
+                      / (r["default"]["seconds_density"] + r["default"]["seconds_force"]))
+        wall.append(r["terms"]["wall"] / r["default"]["wall"])
+    spread = lambda v: f"median {np.median(v):.3f} (min {min(v):.3f}, max {max(v):.3f})"  # noqa: E731
+    return (f"switch + conductivity ({', '.join(f'{k}={v!r}' for k, v in TERMS.items())}) over the defaults, "
+            f"N = {n_side ** 3}, {threads} thread(s), {repeats} alternated full steps: density + force s per "
+            f"update {spread(kernel)}; step wall {spread(wall)}")
 
 
 def bench_sph(sides=(22, 46, 100), threads=(1, 2), seed: int = 7, repeats: int = 3) -> str:
@@ -107,5 +130,6 @@ def bench_sph(sides=(22, 46, 100), threads=(1, 2), seed: int = 7, repeats: int =
         "refresh inside the full step. x%/full: wall time of a step with x% of N active over the full step;",
         "0.1% O(N) s: the part of that step not in density, force or limiter (predictor, node boxes, h_max, NumPy).",
         _pysph_line(sides[min(1, len(sides) - 1)], seed, ours),
+        *(_terms_line(sides[min(1, len(sides) - 1)], th, seed) for th in threads),
     ]
     return "\n".join(lines)
