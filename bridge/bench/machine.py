@@ -33,14 +33,15 @@ def kernels_line() -> str:
 
 
 def _commit() -> str | None:
-    """The git commit the package runs from, with "+dirty" if its tree has changes; None outside git."""
+    """The git commit the package runs from, with "+dirty" if its code has uncommitted changes; None outside git."""
     root = Path(__file__).resolve().parents[2]
     try:
         head = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"], capture_output=True,
                               text=True, timeout=10)
         if head.returncode != 0:
             return None
-        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no", "--",
+                                ".", ":!docs/results"],  # stored results being rewritten are not code changes
                                capture_output=True, text=True, timeout=10).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         return None

@@ -7,7 +7,9 @@
 Each job writes its JSON (or markdown) next to this file; the pages named in PAGE quote its
 numbers. ``run --json`` stores the command, machine, kernels, threads, commit and date with
 every result (bridge/bench/machine.py ``provenance``), so a number in docs/ can be traced to
-the run that gave it. tests/test_docs.py checks that every stored result belongs to a job here.
+the run that gave it (a "+dirty" commit in results written before 2026-12-17 22:10 UTC counts the
+earlier jobs' own outputs in docs/results, which the check no longer does). tests/test_results.py checks
+that every stored result belongs to a job here.
 """
 
 from __future__ import annotations
@@ -54,8 +56,6 @@ JOBS = {
     "evrard_8k": Job(("evrard_8k_t1.1875.json",), "docs/results/evrard.md", 4.0,
                      _run("evrard", "--n", "8000", "--t-end", "1.1875", "--integrator", "both", "--outputs", "19",
                           out="evrard_8k_t1.1875.json")),
-    "evrard_30k": Job(("evrard_30k.json",), "docs/results/evrard.md", 12.0,
-                      ("docs/results/evrard_30k.py", "30000", "docs/results/evrard_30k.json")),
     "report_evrard": Job(("report_evrard.json", "report_evrard.md", "report_evrard.png"), "docs/results/evrard.md",
                          3.0, ("-m", "bridge", "report", "evrard", "--integrators", "--n", "2000", "--t-end", "0.8",
                                "--grid", "step_factor=0.4,0.2,0.1,0.05", "cfl=0.3,0.15", "--repeats", "3",
@@ -72,6 +72,17 @@ JOBS = {
     # these print their result; the page holds the printed output
     "gresho": Job((), "docs/results/gresho.md", 3.0, ("-m", "bridge", "run", "gresho")),
     "kh": Job((), "docs/results/kh.md", 3.0, ("-m", "bridge", "run", "kh", "--n", "32", "--t-end", "1.5")),
+    # the SPH terms of issue 14 (docs/sph.md)
+    "sph_terms": Job(("sph_terms.json",), "docs/results/sph_terms.md", 15.0,
+                     ("docs/results/sph_terms.py", "docs/results/sph_terms.json")),
+    "bench_sph_terms": Job((), "docs/results/bench_sph_terms.md", 5.0, ("-m", "bridge", "bench", "sph", "--sizes", "1e4,1e5")),
+    "evrard_bounce": Job((), "docs/results/evrard_bounce.md", 60.0, ("docs/results/evrard_bounce.py", "10000", "out.json")),
+    **{f"energy_evrard{k}k_cfl{c.replace('.', '')}": Job(
+        (f"energy_evrard{k}k_cfl{c.replace('.', '')}.json",), "docs/sph.md", minutes,
+        _run("evrard", "--n", f"{k}000", "--t-end", "3", "--outputs", "12", "--set", f"cfl={c}",
+             out=f"energy_evrard{k}k_cfl{c.replace('.', '')}.json"))
+       for k, c, minutes in (("2", "0.3", 2.0), ("2", "0.15", 2.0), ("10", "0.3", 10.0), ("10", "0.15", 12.0),
+                             ("30", "0.15", 45.0))},
     "evrard_profile": Job(("evrard_profile.json",), "docs/results/hydro_validation.md", 20.0,
                           ("docs/results/evrard_profile.py", "5000,30000", "docs/results/evrard_profile.json")),
 }
@@ -80,9 +91,10 @@ JOBS = {
 LEGACY = {
     # Stored results measured on older code and not yet rerun: file -> the commit it was measured at. The
     # page that quotes one names that commit; rerunning its job replaces it (then delete the entry).
-    "galaxy_20k_t10_1thread.json": "642b335",
-    "galaxy_6k_t10_1thread.json": "642b335",
-    "galaxy_20k_t10_2thread_avx2.json": "40e0ad0",
+    # Before the viscosity switch and the conductivity landed (their rows say "not available in this build"):
+    **{f: "fa11dc2" for f in ("hydro_sod.json", "hydro_sod.png", "hydro_sedov.json", "hydro_sedov.png",
+                              "hydro_evrard.json", "hydro_evrard.png", "figure_sod.json", "figure_sod.png",
+                              "figure_kh.json", "figure_kh.png")},
 }
 
 
