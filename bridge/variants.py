@@ -55,6 +55,8 @@ def resolve(params: dict, code_class=None) -> tuple[dict | None, str]:
                 return None, (f"not available in this build (SPH.{name} declares {list(p.choices or ())}: no single "
                               "time-dependent switch)")
             value = choices[0]
+        elif p.choices and value not in p.choices:
+            return None, f"not available in this build (SPH.{name} declares {list(p.choices)}, not {value!r})"
         elif isinstance(p.default, bool):
             value = bool(value)
         out[name] = value

@@ -4,7 +4,7 @@ import pytest
 from helpers import tol
 
 from bridge.report import analyse, analyse_hydro, sweep, sweep_hydro, write_hydro
-from bridge.variants import BUILD_WITHOUT, VARIANTS, available
+from bridge.variants import BUILD_WITHOUT, TIME_DEPENDENT, VARIANTS, available
 from codes.interface import Parameter
 
 
@@ -64,6 +64,7 @@ def test_a_variant_needs_only_the_parameters_it_changes_and_says_why_it_is_missi
     from codes.hydro import SPH
 
     declared = {p.name for p in SPH.declared_parameters}
+    choices = {p.name: p.choices for p in SPH.declared_parameters if p.choices}
     out = available(code_class=SPH)
     # today's formulation runs whether or not this build declares the new parameters ...
     params, why = out["density-energy"]
@@ -71,9 +72,11 @@ def test_a_variant_needs_only_the_parameters_it_changes_and_says_why_it_is_missi
     # ... and one that asks for an undeclared parameter is named as not available
     for name, (params, why) in out.items():
         asked = {k for k, v in VARIANTS[name].items() if v != BUILD_WITHOUT[k]}
-        if asked - declared:
+        unchosen = {k for k in asked & set(choices) if VARIANTS[name][k] != TIME_DEPENDENT
+                    and VARIANTS[name][k] not in choices[k]}
+        if asked - declared or unchosen:
             assert params is None and why.startswith("not available in this build")
-            assert any(f"{k!r}" in why for k in asked - declared)
+            assert any(f"{k!r}" in why or f"SPH.{k}" in why for k in (asked - declared) | unchosen)
         else:
             assert params is not None
     future = available(code_class=_FutureSPH)
