@@ -91,10 +91,6 @@ JOBS = {
 LEGACY = {
     # Stored results measured on older code and not yet rerun: file -> the commit it was measured at. The
     # page that quotes one names that commit; rerunning its job replaces it (then delete the entry).
-    # Before the viscosity switch and the conductivity landed (their rows say "not available in this build"):
-    **{f: "fa11dc2" for f in ("hydro_sod.json", "hydro_sod.png", "hydro_sedov.json", "hydro_sedov.png",
-                              "hydro_evrard.json", "hydro_evrard.png", "figure_sod.json", "figure_sod.png",
-                              "figure_kh.json", "figure_kh.png")},
 }
 
 
