@@ -21,11 +21,10 @@ from __future__ import annotations
 
 import json
 import os
-import platform
 
 import numpy as np
 
-from .bench.machine import cpu_name
+from .bench.machine import machine_line, pyplot
 
 __all__ = ["FIGURES", "sod_figure", "kh_figure", "sod_measures", "SOD_N", "KH_N", "KH_T"]
 
@@ -34,19 +33,6 @@ KH_N = 64
 KH_T = 1.5
 
 
-def _machine() -> str:
-    return f"{cpu_name()}, {os.cpu_count()} CPUs, {platform.machine()}"
-
-
-def _pyplot():
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
-        return None
-    return plt
 
 
 def sod_measures(x, rho, v, P, h, t, x0, gamma=1.4) -> dict:
@@ -109,14 +95,14 @@ def sod_figure(out_dir: str = "reports", n_left: int = SOD_N) -> str:
     sol = riemann((sod.LEFT[0], sod.LEFT[2], sod.LEFT[1]), (sod.RIGHT[0], sod.RIGHT[2], sod.RIGHT[1]), gamma)
     ex = sol.sample(xs, t, 1.0)
     fig = {"figure": "sod", "command": f"python -m bridge figures sod (n_left = {n_left}, t = {t}, gamma = {gamma})",
-           "machine": _machine(), "unavailable": missing, "exact": {"x": xs.tolist(), "rho": ex[0].tolist(),
+           "machine": machine_line(), "unavailable": missing, "exact": {"x": xs.tolist(), "rho": ex[0].tolist(),
                                                                      "v": ex[1].tolist(), "P": ex[2].tolist()},
            "runs": runs}
     os.makedirs(out_dir, exist_ok=True)
     base = os.path.join(out_dir, "figure_sod")
     with open(base + ".json", "w") as f:
         json.dump(fig, f)
-    plt = _pyplot()
+    plt = pyplot()
     if plt is not None:
         f, axes = plt.subplots(1, 3, figsize=(14, 4))
         for ax, q in zip(axes, ("rho", "v", "P"), strict=True):
@@ -165,14 +151,14 @@ def kh_figure(out_dir: str = "reports", n: int = KH_N, t_end: float = KH_T) -> s
                       "map": {"x": np.round(x[layer, 0], 4).tolist(), "y": np.round(x[layer, 1], 4).tolist(),
                               "rho": np.round(rho[layer], 4).tolist()}}
     fig = {"figure": "kh", "command": f"python -m bridge figures kh (n = {n}, t_end = {t_end})",
-           "machine": _machine(), "eigen_rate": sigma, "linear": {"t": t_ref.tolist(), "M": m_ref.tolist(),
+           "machine": machine_line(), "eigen_rate": sigma, "linear": {"t": t_ref.tolist(), "M": m_ref.tolist(),
                                                                    "rate": fit_rate(t_ref, m_ref)},
            "fit_window": list(FIT), "unavailable": missing, "runs": runs}
     os.makedirs(out_dir, exist_ok=True)
     base = os.path.join(out_dir, "figure_kh")
     with open(base + ".json", "w") as f:
         json.dump(fig, f)
-    plt = _pyplot()
+    plt = pyplot()
     if plt is not None:
         f, axes = plt.subplots(1, 1 + len(runs), figsize=(5 * (1 + len(runs)), 4.2), squeeze=False)
         ax = axes[0][0]

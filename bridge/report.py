@@ -35,13 +35,12 @@ import functools
 import itertools
 import json
 import os
-import platform
 import statistics
 import time
 
 import numpy as np
 
-from .bench.machine import cpu_name
+from .bench.machine import machine_line, pyplot
 from .scenes import SCENES
 
 __all__ = ["GRID", "HYDRO", "REFERENCE_SHELLS", "FLOOR_RATIO", "sweep", "analyse", "write", "profile_error",
@@ -123,7 +122,7 @@ def sweep(scene: str = "evrard", n: int = 2000, t_end: float = 0.8, grid: dict |
     return {"scene": scene, "n": n, "t_end": t_end, "grid": grid, "repeats": repeats,
             "reference": (f"1D Lagrangian solution, {REFERENCE_SHELLS} shells (codes/reference/lagrangian1d.py)"
                           if ref is not None else None),
-            "machine": f"{cpu_name()}, {os.cpu_count()} CPUs, {platform.machine()}", "rows": rows}
+            "machine": machine_line(), "rows": rows}
 
 
 def _front(rows: list[dict], key: str) -> list[dict]:
@@ -210,12 +209,8 @@ def write(report: dict, out_dir: str = "reports") -> str:
 
 def _plot(report: dict, base: str) -> None:
     """report_SCENE.png: error against wall time, one panel per error, runs with their spread and the fronts."""
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
+    plt = pyplot()
+    if plt is None:
         return
     rows, keys = report["rows"], list(report["fronts"])
     fig, axes = plt.subplots(1, len(keys), figsize=(5.5 * len(keys), 4), squeeze=False)
@@ -328,7 +323,7 @@ def sweep_hydro(scene: str, resolutions=None, variants=None, t_end: float | None
     return {"scene": scene, "kind": "hydro", "t_end": t_end, "resolutions": list(resolutions), "repeats": repeats,
             "variants": {n: VARIANTS[n] for n in (VARIANTS if variants is None else variants)},
             "unavailable": unavailable, "errors": list(case["errors"]), "reference": case["reference"],
-            "resolution": case["resolution"], "machine": f"{cpu_name()}, {os.cpu_count()} CPUs, {platform.machine()}",
+            "resolution": case["resolution"], "machine": machine_line(),
             "rows": rows}
 
 
@@ -389,12 +384,8 @@ def write_hydro(report: dict, out_dir: str = "reports") -> str:
 
 def _plot_hydro(report: dict, base: str) -> None:
     """hydro_SCENE.png: each error against wall time, one line per variant through its resolutions."""
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
+    plt = pyplot()
+    if plt is None:
         return
     rows, keys = report["rows"], report["errors"]
     fig, axes = plt.subplots(1, len(keys), figsize=(5 * len(keys), 4), squeeze=False)

@@ -9,7 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-__all__ = ["cpu_name", "kernels_line", "provenance"]
+__all__ = ["cpu_name", "kernels_line", "machine_line", "provenance", "pyplot"]
 
 
 def cpu_name() -> str:
@@ -22,6 +22,23 @@ def cpu_name() -> str:
     except OSError:
         pass
     return platform.processor() or platform.machine()
+
+
+def machine_line() -> str:
+    """The machine as stored with a result: CPU model, logical CPUs, architecture."""
+    return f"{cpu_name()}, {os.cpu_count()} CPUs, {platform.machine()}"
+
+
+def pyplot():
+    """matplotlib.pyplot on the file-only Agg backend, or None without the ``plot`` extra (plots are skipped)."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return None
+    return plt
 
 
 def kernels_line() -> str:
@@ -58,7 +75,7 @@ def provenance(argv: list[str] | None = None) -> dict:
     i = info()
     args = sys.argv[1:] if argv is None else list(argv)
     return {"command": " ".join(["python -m bridge", *args]),
-            "machine": f"{cpu_name()}, {os.cpu_count()} CPUs, {platform.machine()}",
+            "machine": machine_line(),
             "kernels": i["isa"], "threads": int(os.environ.get("OMP_NUM_THREADS") or i["max_threads"]),
             "commit": _commit(), "load_average": _load(),
             "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")}
