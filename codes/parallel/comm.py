@@ -41,10 +41,11 @@ _OPS = ("sum", "min", "max")
 class Comm:
     """A communicator (mpi4py's, or none for one process) that counts what it sends, per phase."""
 
-    def __init__(self, mpi_comm=None):
+    def __init__(self, mpi_comm=None, deterministic: bool = False):
         self._c = mpi_comm
         self.rank = 0 if mpi_comm is None else mpi_comm.Get_rank()
         self.size = 1 if mpi_comm is None else mpi_comm.Get_size()
+        self.deterministic = bool(deterministic)  # sums in rank order, whatever MPI's reduction algorithm
         self.counters: dict[str, PhaseCounters] = {}
 
     # ------------------------------------------------------------------ bookkeeping
@@ -74,6 +75,14 @@ class Comm:
         t0 = _time.perf_counter()
         if self._c is None:
             return a.copy()
+        if op == "sum" and self.deterministic:  # every rank's values, added in rank order: the same bits on
+            parts = np.empty((self.size,) + a.shape, dtype=a.dtype)  # any MPI, for a given decomposition
+            self._c.Allgather(a, parts)
+            out = parts[0].copy()
+            for r in range(1, self.size):
+                out += parts[r]
+            self._book(phase, self.size - 1, a.nbytes * (self.size - 1), 1, t0)
+            return out
         MPI = self._mpi()
         out = np.empty_like(a)
         self._c.Allreduce(a, out, op={"sum": MPI.SUM, "min": MPI.MIN, "max": MPI.MAX}[op])
@@ -202,12 +211,15 @@ def world() -> Comm:
     """The communicator of this run: all ranks under mpiexec, a serial one otherwise.
 
     Outside an MPI launcher (or with one rank) mpi4py is not even imported,
-    so a serial run is the serial code and starts no MPI runtime."""
+    so a serial run is the serial code and starts no MPI runtime.
+    ``CODES_DETERMINISTIC=1`` in the environment gives the deterministic mode
+    (sums in rank order: one Allgather instead of an Allreduce)."""
+    deterministic = os.environ.get("CODES_DETERMINISTIC", "0") not in ("", "0")
     if launched_ranks() <= 1:
-        return Comm(None)
+        return Comm(None, deterministic)
     try:
         from mpi4py import MPI
     except ImportError:
-        return Comm(None)
+        return Comm(None, deterministic)
     c = MPI.COMM_WORLD
-    return Comm(c if c.Get_size() > 1 else None)
+    return Comm(c if c.Get_size() > 1 else None, deterministic)
