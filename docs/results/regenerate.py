@@ -60,6 +60,11 @@ JOBS = {
                          3.0, ("-m", "bridge", "report", "evrard", "--integrators", "--n", "2000", "--t-end", "0.8",
                                "--grid", "step_factor=0.4,0.2,0.1,0.05", "cfl=0.3,0.15", "--repeats", "3",
                                "--out", "docs/results")),
+    **{f"report_{scene}": Job(tuple(f"report_{scene}.{ext}" for ext in ("json", "md", "png")),
+                              f"docs/results/{scene}.md", 3.0,
+                              ("-m", "bridge", "report", scene, "--integrators", "--n", n, "--t-end", t,
+                               "--repeats", "3", "--out", "docs/results"))
+       for scene, n, t in (("explosion", "1000", "0.5"), ("galaxy", "2000", "2"))},
     # hydro validation (docs/results/hydro_validation.md)
     **{f"hydro_{scene}": Job(tuple(f"hydro_{scene}.{ext}" for ext in ("json", "md", "png")),
                              "docs/results/hydro_validation.md", minutes,
