@@ -152,6 +152,16 @@ class TreeGravity(ParticleGravityCode):
     def self_field(self, targets=None) -> Field:
         return self.accelerations(targets)
 
+    def _checked_positions(self, positions):
+        """``positions`` of every source as a contiguous (N, 3) float64 array, or None; else a clear error."""
+        if positions is None:
+            return None
+        positions = np.ascontiguousarray(positions, dtype=np.float64)
+        if positions.shape != (len(self.masses), 3):
+            raise ParticleError(f"{self.name}.accelerations: positions must have shape "
+                                f"({len(self.masses)}, 3), got {positions.shape}")
+        return positions
+
     def accelerations(self, targets=None, positions=None) -> Field:
         """Field of all particles at particles ``targets`` (None: all), self term excluded.
 
@@ -160,11 +170,7 @@ class TreeGravity(ParticleGravityCode):
         themselves are not moved. The tree is refreshed, not rebuilt, unless
         its quality measure asks for a rebuild.
         """
-        if positions is not None:
-            positions = np.ascontiguousarray(positions, dtype=np.float64)
-            if positions.shape != (len(self.masses), 3):
-                raise ParticleError(f"{self.name}.accelerations: positions must have shape "
-                                    f"({len(self.masses)}, 3), got {positions.shape}")
+        positions = self._checked_positions(positions)
         t = self.tree(positions)
         t0 = _time.perf_counter()
         f = t.field(targets)

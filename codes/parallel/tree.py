@@ -319,11 +319,7 @@ class DistributedTreeGravity(TreeGravity):
     def accelerations(self, targets=None, positions=None) -> Field:
         if self.comm.size == 1:
             return super().accelerations(targets, positions)
-        if positions is not None:
-            positions = np.ascontiguousarray(positions, dtype=np.float64)
-            if positions.shape != (len(self.masses), 3):
-                raise ParticleError(f"{self.name}.accelerations: positions must have shape "
-                                    f"({len(self.masses)}, 3), got {positions.shape}")
+        positions = self._checked_positions(positions)
         t = self._local_tree(positions)
         t0 = _time.perf_counter()
         stats = {}
