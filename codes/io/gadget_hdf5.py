@@ -391,7 +391,8 @@ def _write_part(final: Path, parts_by_type, time, converter, units, box_size, me
 
 def _write_file(final: Path, groups: dict, data: dict, comm=None, where: str = "") -> Path:
     """Attribute-only ``groups`` and the ``PartType{t}`` datasets of ``data``, written atomically; with ``comm``,
-    renamed into place only once every rank has written its file."""
+    renamed into place only once every rank has written its file, and returned only once every rank has
+    renamed its file (so any rank may read the whole set at once)."""
     def write(tmp: Path) -> None:
         with h5py.File(tmp, "w") as f:
             for group, attrs in groups.items():
@@ -404,11 +405,16 @@ def _write_file(final: Path, groups: dict, data: dict, comm=None, where: str = "
                     ds = g.create_dataset(name, data=arr)
                     ds.attrs.update(attrs)
 
-    with contextlib.ExitStack() as stack:  # a failure on any rank leaves every rank's old file in place
-        if comm is None:
-            write(stack.enter_context(atomic_path(final)))
-        else:
+    if comm is None:
+        with atomic_path(final) as tmp:
+            write(tmp)
+        return final
+
+    def write_then_rename():
+        with contextlib.ExitStack() as stack:  # a failure on any rank leaves every rank's old file in place
             _agreed(comm, where, lambda: write(stack.enter_context(atomic_path(final))))
+
+    _agreed(comm, where, write_then_rename)  # returns once every rank's file is in place (or raises on all)
     return final
 
 
