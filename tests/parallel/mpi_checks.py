@@ -24,18 +24,18 @@ def main():
     s = comm.allreduce("reductions", np.array([r + 1.0]), op="sum")[0]
     assert s == size * (size + 1) / 2, s
     assert comm.allreduce("reductions", np.array([10 - r], dtype=np.int64), op="min")[0] == 10 - (size - 1)
-    # --- the deterministic mode adds in rank order: (1e16 + 1) - 1e16 = 0 in float64, never 1
+    # --- the deterministic mode adds in rank order: (1 + 1e16) - 1e16 = 0 in float64; reversed it would be 1
     from codes.parallel import Comm
 
     det = Comm(comm._c, deterministic=True)
-    parts = [1e16, 1.0, -1e16] + [0.0] * max(0, size - 3)
+    parts = [1.0, 1e16, -1e16] + [0.0] * max(0, size - 3)
     mine = np.array([parts[r] if r < 3 else 0.0, 2.0 ** -r])
     got = det.allreduce("reductions", mine)
     want = np.zeros(2)
     for k in range(size):
         want += np.array([parts[k] if k < 3 else 0.0, 2.0 ** -k])
     assert np.array_equal(got, want), (got, want)
-    assert size < 3 or (parts[0] + parts[2]) + parts[1] != want[0]  # the data do depend on the order
+    assert size < 3 or (parts[2] + parts[1]) + parts[0] != want[0]  # the data do depend on the order
     assert np.array_equal(det.allreduce("reductions", mine, op="min"), comm.allreduce("reductions", mine, op="min"))
     # --- decomposition of a Plummer sphere with a skewed cost
     n = 8000
