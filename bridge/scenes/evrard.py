@@ -32,12 +32,15 @@ DEFAULTS = {"evrard": {"n": 5000, "t_end": 3.0, "u": 0.05},
             "explosion": {"n": 5000, "t_end": 5.0, "u": 0.05e-3}}
 
 
-def build(name: str = "evrard", n: int = 5000, integrator: str = "fast", cfl: float = 0.3,
+def build(name: str = "evrard", n: int = 5000, integrator: str = "fast", cfl: float = 0.15,
           step_factor: float = 0.1, theta: float = 0.5, eps: float = 0.02, dt_max: float = 1 / 16,
           sph: dict | None = None):
     """The scene's codes and its FAST (or Ind) integrator, ready to evolve.
 
-    ``sph``: further SPH parameters (e.g. a formulation variant, bridge/variants.py)."""
+    ``sph``: further SPH parameters (e.g. a formulation variant, bridge/variants.py).
+    ``cfl`` 0.15 (dt = 0.3 h / v_sig, the usual Courant number): at the SPH code's
+    0.3 the energy error of the bounce is a hydro step error that grows with N
+    (docs/sph.md, "Evrard energy at the bounce")."""
     gas = SPH(cfl=cfl, **(sph or {}))
     gas.particles.add_particles(evrard(n, u=DEFAULTS[name]["u"]))
     gravity = TreeGravity(epsilon=eps, theta=theta)

@@ -1,7 +1,8 @@
 """Where the Evrard energy error at the bounce comes from (issue 14): one knob changed at a time.
 
 Usage: python docs/results/evrard_bounce.py N OUT.json  (N = 10000: about 20 min on the loaded 2-core VM).
-Each variant runs the evrard scene (bridge/scenes/evrard.py build: FAST, C_CFL 0.3, C_g 0.1, theta 0.5,
+Each variant runs the evrard scene (bridge/scenes/evrard.py build: FAST, C_CFL 0.3 (pinned here: the scene's
+default was 0.3 when this study was made and is 0.15 since), C_g 0.1, theta 0.5,
 eps 0.02, dt_max 1/16) to t = 1.25 and records (E - E0) / |E0| at every 1/16 and the hydro particle-steps.
 """
 
@@ -25,7 +26,7 @@ VARIANTS = {  # name: (build arguments, SPH parameters, FAST attributes)
 
 
 def run(n, build_kw, sph, fast):
-    system, gas, _ = build("evrard", n, **build_kw)
+    system, gas, _ = build("evrard", n, **{"cfl": 0.3, **build_kw})
     for k, v in sph.items():
         setattr(gas.parameters, k, v)
     for k, v in fast.items():

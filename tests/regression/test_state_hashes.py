@@ -95,10 +95,10 @@ CASES = {
 
 EXPECTED = {
     "cluster_in_galaxy": "8bb43ae3dc1620a5",
-    "evrard-fast": "4ef9f46fe8ad7b05",
-    "evrard-ind": "4ef9f46fe8ad7b05",
-    "explosion-fast": "524179ff9b1438c8",
-    "explosion-ind": "68699c9d4e7d3fcd",
+    "evrard-fast": "10c69814814e7610",
+    "evrard-ind": "14a958ab335c186d",
+    "explosion-fast": "a50dd40e0cdd4a4d",
+    "explosion-ind": "d04ca6058ba030f4",
     "galaxy-fast": "0b3a0dd40bcc8a8a",
     "galaxy-ind": "c89b5c8539245622",
     "plummer": "3786ce5669a77324",

@@ -18,18 +18,24 @@ from bridge.scenes import evrard as scene
 
 def blast(integrator):
     system, gas, _ = scene.build("explosion", 1000, integrator)
+    u0 = gas.particles.raw("u")
+    hot = u0 > 10 * np.median(u0)  # the heated kernel
     e0 = system.energy()
+    system.evolve(1 / 32)
+    hot_deeper = np.median(gas.levels[hot]) > np.median(gas.levels[~hot])
     system.evolve(0.5)
     e = system.energy()
     r = np.linalg.norm(gas.positions - np.average(gas.positions, axis=0, weights=gas.masses), axis=1)
-    return abs(e["budget"] - e0["budget"]) / (abs(e0["total"]) + e["injected"]), r, gas
+    return abs(e["budget"] - e0["budget"]) / (abs(e0["total"]) + e["injected"]), r, hot_deeper
 
 
 def test_explosion_conserves_energy_under_fast_and_ind_and_both_agree():
-    err_f, r_f, gas_f = blast("fast")
-    err_i, r_i, gas_i = blast("ind")
+    err_f, r_f, deeper_f = blast("fast")
+    err_i, r_i, deeper_i = blast("ind")
     assert err_f < tol("fast.injection_energy") and err_i < tol("fast.injection_energy")
-    assert gas_f.levels.max() - gas_f.levels.min() >= 2  # the blast's kernel on short steps
+    # the blast's kernel runs on shorter hydro steps than the cold gas around it (whose steps the
+    # gravity ceiling sets), so the limiter and prompt response work across levels
+    assert deeper_f and deeper_i
     # the cloud's response (radii of the 50% and 90% mass shells) agrees between the integrators
     for q in (50, 90):
         assert abs(np.percentile(r_f, q) / np.percentile(r_i, q) - 1) < tol("stiff.explosion_fast_vs_ind"), q
