@@ -80,13 +80,15 @@ def test_self_field_matches_direct_oracle_and_conserves_momentum(name):
     assert rel_err(sub.acceleration, oracle.acceleration[[3, 0, 7]]) < tol("contract.oracle_rel")
 
 
-def test_the_tree_is_at_its_documented_error_not_at_round_off():
+def test_the_tree_is_at_its_documented_error_not_at_round_off(measured):
     # the bound above must be one the tree needs: at theta = 0.5 its error is far above round-off
-    # (measured RMS 3.2e-4 at N = 2000), while at N = 64 it degenerates to direct summation
+    # (docs/validation.md quotes the measured RMS), while at N = 64 it degenerates to direct summation
     code = make("tree", **APPROXIMATE["tree"])
     x, m = code.positions, code.masses
     oracle = direct_field_numpy(x, x, m, code.parameters.epsilon, code.parameters.softening, self_index=np.arange(len(m)))
-    assert _rms_rel(code.self_field().acceleration, oracle.acceleration) > 1e3 * tol("contract.oracle_rel")
+    rms = _rms_rel(code.self_field().acceleration, oracle.acceleration)
+    measured(n=len(m), rms_relative_force_error=rms)
+    assert rms > 1e3 * tol("contract.oracle_rel")
     small = make("tree", n=64)
     small.self_field()
     assert small.tree_counters.pn == 0

@@ -33,16 +33,18 @@ def _errors(n, t, ref_prof, ref_energy):
     return l1_v, k_err
 
 
-def test_sph_infall_approaches_the_1d_reference_as_h_shrinks():
+def test_sph_infall_approaches_the_1d_reference_as_h_shrinks(measured):
     prof, energy = _reference(0.5)
     (v1, k1), (v2, k2) = _errors(1000, 0.5, prof, energy), _errors(2000, 0.5, prof, energy)
+    measured(n=[1000, 2000], l1_vr=[v1, v2], kinetic_error=[k1, k2])
     assert v2 < tol("evrard1d.l1_v_2000") and k2 < tol("evrard1d.kinetic_2000")
     assert v1 / v2 > tol("evrard1d.fall_2x") and k1 / k2 > tol("evrard1d.fall_2x")
 
 
 @pytest.mark.slow
-def test_sph_infall_approaches_the_1d_reference_at_8x_the_particles():
+def test_sph_infall_approaches_the_1d_reference_at_8x_the_particles(measured):
     prof, energy = _reference(0.5)
     (v1, k1), (v8, k8) = _errors(1000, 0.5, prof, energy), _errors(8000, 0.5, prof, energy)
+    measured(n=[1000, 8000], l1_vr=[v1, v8], kinetic_error=[k1, k8])
     assert v8 < tol("evrard1d.l1_v_8000") and k8 < tol("evrard1d.kinetic_8000")
     assert v1 / v8 > tol("evrard1d.fall_8x") and k1 / k8 > tol("evrard1d.fall_8x")

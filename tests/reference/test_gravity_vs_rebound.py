@@ -32,17 +32,19 @@ def _rms(a, b):
     return float(np.sqrt(np.mean(np.sum((a - b) ** 2, axis=1))))
 
 
-def test_references_close_the_kepler_orbit():
+def test_references_close_the_kepler_orbit(measured):
     # the references themselves: unsoftened, ten periods of an e = 0.7 orbit return to the start
     m, x, v, P = _binary()
     for integrator, dt in (("ias15", None), ("whfast", P / 2000)):
         r = rebound_run(m, x, v, 10 * P, integrator=integrator, dt=dt)
         assert r["t"] == 10 * P
+        measured(**{f"{integrator}_position": np.abs(r["position"] - x).max(),
+                    f"{integrator}_energy": abs(r["energy"] / r["energy0"] - 1)})
         assert np.abs(r["position"] - x).max() < tol("rebound_ref.kepler_closure"), integrator
         assert abs(r["energy"] / r["energy0"] - 1) < tol("rebound_ref.kepler_closure"), integrator
 
 
-def test_tree_block_steps_on_a_softened_binary_converge_to_ias15_at_second_order():
+def test_tree_block_steps_on_a_softened_binary_converge_to_ias15_at_second_order(measured):
     m, x, v, P = _binary()
     eps = 0.01
     ref = rebound_run(m, x, v, 2 * P, epsilon=eps)
@@ -52,11 +54,12 @@ def test_tree_block_steps_on_a_softened_binary_converge_to_ias15_at_second_order
         code.particles.add_particles(Particles(2, mass=m, position=x, velocity=v))
         code.evolve(2 * P)
         errs.append(np.abs(code.positions - ref["position"]).max())
+    measured(step_factor=[0.2, 0.1, 0.05], max_position_error=errs)
     assert errs[-1] < tol("rebound_ref.binary_err_c005")
     assert errs[0] / errs[1] > tol("rebound_ref.order2_ratio") and errs[1] / errs[2] > tol("rebound_ref.order2_ratio")
 
 
-def test_plummer_scene_block_steps_converge_to_ias15_with_the_tree_opening_cells():
+def test_plummer_scene_block_steps_converge_to_ias15_with_the_tree_opening_cells(measured):
     # the plummer scene's code (theta 0.5, mixed kernel, eps 0.02 there; 0.05 here at N = 256
     # keeps IAS15 quick) against IAS15 to t = 0.5: trajectories have not diverged yet
     p = plummer(256, seed=1)
@@ -74,6 +77,7 @@ def test_plummer_scene_block_steps_converge_to_ias15_with_the_tree_opening_cells
         assert code.tree_counters.pn > 0  # N = 256 > group size 128: cells are opened, nodes used
         errs.append(_rms(code.positions, ref["position"]))
         assert abs((code.kinetic() + code.potential()) / e0 - 1) < tol("fast.plummer_energy")
+    measured(step_factor=[0.1, 0.05], rms_position_error=errs)
     assert errs[1] < tol("rebound_ref.plummer_rms_c005")
     assert errs[0] / errs[1] > tol("rebound_ref.order2_ratio")
 
@@ -83,7 +87,7 @@ def _centre(cluster):
     return np.average(cluster.particles.position.to_value(u.kpc), axis=0, weights=cluster.masses)
 
 
-def test_cluster_in_galaxy_orbit_converges_to_ias15_at_second_order_in_the_bridge_step():
+def test_cluster_in_galaxy_orbit_converges_to_ias15_at_second_order_in_the_bridge_step(measured):
     # reference: the galaxy in IAS15 (same softening 0.3 kpc) with a test particle at the cluster's
     # centre of mass; the cluster's tides (10 pc against 8 kpc) move its centre by far less
     from bridge.scenes import cluster_in_galaxy as scene
@@ -103,5 +107,6 @@ def test_cluster_in_galaxy_orbit_converges_to_ias15_at_second_order_in_the_bridg
             ref = rebound_run(np.append(galaxy.masses, 0.0), x, v, t, epsilon=0.3, n_active=len(galaxy.masses))
         system.evolve_model(t_end)
         errs.append(float(np.linalg.norm(_centre(cluster) - ref["position"][-1])))
+    measured(bridge_step_myr=[2.0, 1.0, 0.5], centre_error_kpc=errs)
     assert errs[-1] < tol("rebound_ref.cluster_orbit_kpc")
     assert errs[0] / errs[1] > tol("rebound_ref.order2_ratio") and errs[1] / errs[2] > tol("rebound_ref.order2_ratio")

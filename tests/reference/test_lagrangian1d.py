@@ -13,16 +13,17 @@ from codes.errors import ParameterError
 from codes.reference import Lagrangian1D, evrard_shells
 
 
-def test_initial_potential_energy_converges_to_the_exact_value_at_order_three_halves():
+def test_initial_potential_energy_converges_to_the_exact_value_at_order_three_halves(measured):
     # rho = 1 / (2 pi r), M(r) = r^2: W = -int_0^1 G M(r) dM / r = -int 2 r^2 dr = -2/3
     errs = [evrard_shells(n).energy()["potential"] + 2.0 / 3.0 for n in (50, 100, 200, 400)]
     assert all(e > 0 for e in errs)  # lumping mass on nodes underestimates |W|
     ratios = np.array(errs[:-1]) / np.array(errs[1:])
+    measured(shells=[50, 100, 200, 400], w_error=errs, ratio_per_doubling=ratios)
     assert np.all(ratios > tol("reference1d.w0_ratio"))
     assert errs[-1] < tol("reference1d.w0_err_400")
 
 
-def test_energy_is_conserved_through_the_collapse_at_second_order_in_the_step():
+def test_energy_is_conserved_through_the_collapse_at_second_order_in_the_step(measured):
     errs = []
     for cfl in (0.25, 0.125):
         s = evrard_shells(200, cfl=cfl)
@@ -30,6 +31,7 @@ def test_energy_is_conserved_through_the_collapse_at_second_order_in_the_step():
         s.evolve(0.8)
         assert s.t == 0.8
         errs.append(abs(s.energy()["total"] / e0 - 1))
+    measured(cfl=[0.25, 0.125], energy_error=errs, ratio=errs[0] / errs[1])
     assert errs[0] < tol("reference1d.energy_t08")
     assert errs[0] / errs[1] > tol("reference1d.energy_cfl_ratio")
 
@@ -39,7 +41,7 @@ def _l1(fine, coarse, key):
     return float(np.mean(np.abs(coarse[key] - np.interp(coarse["mass"], fine["mass"], fine[key]))))
 
 
-def test_profiles_at_t08_converge_with_the_shell_count():
+def test_profiles_at_t08_converge_with_the_shell_count(measured):
     # first order where the shock is (the viscosity spreads it over ~3 zones): each doubling
     # of the shells must cut the difference to the next resolution, in v and in log rho
     prof = {}
@@ -51,8 +53,11 @@ def test_profiles_at_t08_converge_with_the_shell_count():
         prof[n] = p
     for key in ("v", "log_rho", "e"):
         d = [_l1(prof[2 * n], prof[n], key) for n in (100, 200, 400)]
+        measured(**{f"l1_{key}_100_200_400": d, f"fall_{key}": [d[0] / d[1], d[1] / d[2]]})
         assert d[0] / d[1] > tol("reference1d.profile_fall") and d[1] / d[2] > tol("reference1d.profile_fall"), key
-    assert tol("reference1d.shock_lo") < evrard_shells(800).evolve(0.8).shock_radius() < tol("reference1d.shock_hi")
+    r_shock = evrard_shells(800).evolve(0.8).shock_radius()
+    measured(shock_radius_800=r_shock)
+    assert tol("reference1d.shock_lo") < r_shock < tol("reference1d.shock_hi")
 
 
 def test_uniform_pressure_pushes_only_the_surface_into_vacuum():

@@ -40,11 +40,13 @@ def collapse(integrator, cooling):
 
 
 @pytest.mark.parametrize("integrator", ["fast", "ind"])
-def test_runaway_cooling_collapse_keeps_u_on_the_floor_and_the_ledger_closed(integrator):
+def test_runaway_cooling_collapse_keeps_u_on_the_floor_and_the_ledger_closed(integrator, measured):
     f, gas, cool, e0 = collapse(integrator, cooling=True)
     _, hot, _, _ = collapse(integrator, cooling=False)
     e = f.energy()
     ucode = gas.particles.raw("u")
+    measured(budget_error=abs(e["budget"] - e0["budget"]) / abs(e0["total"]),
+             peak_density_over_adiabatic=gas.particles.raw("rho").max() / hot.particles.raw("rho").max())
     assert np.isfinite(ucode).all() and np.all(cool.temperature(ucode) >= cool.T_floor * (1 - 1e-12))
     assert e["thermal"] < 1e-3 * e0["thermal"]  # radiated away, and the compression heat with it
     assert e["radiated"] > e0["thermal"]

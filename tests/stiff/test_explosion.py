@@ -29,9 +29,11 @@ def blast(integrator):
     return abs(e["budget"] - e0["budget"]) / (abs(e0["total"]) + e["injected"]), r, hot_deeper
 
 
-def test_explosion_conserves_energy_under_fast_and_ind_and_both_agree():
+def test_explosion_conserves_energy_under_fast_and_ind_and_both_agree(measured):
     err_f, r_f, deeper_f = blast("fast")
     err_i, r_i, deeper_i = blast("ind")
+    measured(energy_error_fast=err_f, energy_error_ind=err_i,
+             **{f"radius_{q}_fast_over_ind": abs(np.percentile(r_f, q) / np.percentile(r_i, q) - 1) for q in (50, 90)})
     assert err_f < tol("fast.injection_energy") and err_i < tol("fast.injection_energy")
     # the blast's kernel runs on shorter hydro steps than the cold gas around it (whose steps the
     # gravity ceiling sets), so the limiter and prompt response work across levels

@@ -53,17 +53,19 @@ def energy_error(integrator, t_end, step_factor=0.1):
 
 
 @pytest.mark.parametrize("integrator", ["fast", "ind"])
-def test_gas_around_a_point_mass_goes_deep_and_conserves_energy(integrator):
+def test_gas_around_a_point_mass_goes_deep_and_conserves_energy(integrator, measured):
     err, deepest = energy_error(integrator, 1 / 8)
+    measured(energy_error=err, deepest_gravity_level=deepest)
     assert deepest >= 8  # steps of dt_max / 256 and shorter
     assert err < tol("stiff.point_mass_energy")
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("integrator", ["fast", "ind"])
-def test_point_mass_energy_error_falls_at_second_order_in_the_step_factor(integrator):
+def test_point_mass_energy_error_falls_at_second_order_in_the_step_factor(integrator, measured):
     e1, _ = energy_error(integrator, 0.25, 0.1)
     e2, deepest = energy_error(integrator, 0.25, 0.05)
+    measured(step_factor=[0.1, 0.05], energy_error=[e1, e2], ratio=e1 / e2, deepest_gravity_level=deepest)
     assert deepest >= 10
     assert e1 / e2 > tol("stiff.point_mass_order2_ratio")
 

@@ -60,8 +60,10 @@ def evolve(n, integrator, t_end):
 
 
 @pytest.mark.parametrize("integrator", ["fast", "ind"])
-def test_polytrope_stays_in_equilibrium_for_five_dynamical_times(integrator):
+def test_polytrope_stays_in_equilibrium_for_five_dynamical_times(integrator, measured):
     drift, vrms, err, split = evolve(500, integrator, 5)
+    measured(half_mass_radius_drift=np.abs(drift).max(), vrms_max=vrms.max(), energy_error=err,
+             gravity_per_hydro_step=split)
     # v_vir = sqrt(GM / R) = 1: the motions stay at the particle-noise level
     assert np.abs(drift).max() < tol("stiff.polytrope_radius_500")
     assert vrms.max() < tol("stiff.polytrope_vrms_500")
@@ -71,8 +73,9 @@ def test_polytrope_stays_in_equilibrium_for_five_dynamical_times(integrator):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("integrator", ["fast", "ind"])
-def test_polytrope_at_4x_the_particles_stays_closer_to_equilibrium_for_twenty_dynamical_times(integrator):
+def test_polytrope_at_4x_the_particles_stays_closer_to_equilibrium_for_twenty_dynamical_times(integrator, measured):
     drift, vrms, err, _ = evolve(2000, integrator, 20)
+    measured(half_mass_radius_drift=np.abs(drift).max(), vrms_max=vrms.max(), energy_error=err)
     assert np.abs(drift).max() < tol("stiff.polytrope_radius_2000")
     assert vrms.max() < tol("stiff.polytrope_vrms_2000")
     assert err < tol(f"stiff.polytrope_energy_{integrator}")

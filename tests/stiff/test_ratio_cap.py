@@ -29,17 +29,21 @@ def run(m):
     return ratio, max(gaps), f.energy()["total"] / e0 - 1
 
 
-def test_the_ratio_cap_binds_and_costs_only_work():
+def test_the_ratio_cap_binds_and_costs_only_work(measured):
     free_ratio, free_gap, free_err = run(10)
+    measured(hydro_steps_per_gravity_step_m10=free_ratio, energy_error_m10=free_err)
     assert free_ratio > 4 and free_gap > 2  # uncapped, gravity steps span more than 2^2 hydro steps
     for m in (2, 1):
         ratio, gap, err = run(m)
+        measured(**{f"hydro_steps_per_gravity_step_m{m}": ratio, f"energy_error_m{m}": err,
+                    f"energy_change_over_uncapped_m{m}": abs(err - free_err) / abs(free_err)})
         assert gap <= m  # at every sync point, no gravity step longer than 2^m hydro steps
         assert ratio <= 2**m  # and on average over the run
         assert abs(err - free_err) < tol("stiff.cap_energy_change") * abs(free_err)
         assert abs(err) < tol("fast.hot_energy")
 
 
-def test_no_ratio_means_a_gravity_evaluation_at_every_hydro_step():
+def test_no_ratio_means_a_gravity_evaluation_at_every_hydro_step(measured):
     ratio, gap, _ = run(0)
+    measured(hydro_steps_per_gravity_step_m0=ratio)
     assert gap == 0 and ratio <= 1.0  # (the gravity count also has the start's evaluation)

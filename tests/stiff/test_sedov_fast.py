@@ -18,7 +18,7 @@ from codes.analytic import sedov
 from codes.gravity import TreeGravity
 
 
-def test_sedov_under_fast_without_gravity_is_the_hydro_codes_own_run_and_matches_the_solution():
+def test_sedov_under_fast_without_gravity_is_the_hydro_codes_own_run_and_matches_the_solution(measured):
     sol = sedov(5 / 3)
     alone, centre, e0 = blast(16)
     code, _, _ = blast(16)
@@ -29,4 +29,7 @@ def test_sedov_under_fast_without_gravity_is_the_hydro_codes_own_run_and_matches
     assert abs(dr) < tol("sph.sedov_radius_small") and de < tol("sph.sedov_energy")
     measure(alone, centre, e0, 0.1, sol)
     scale = np.abs(alone.particles.raw("position") - centre).max()
+    measured(radius_error=dr, energy_error=de,
+             position_difference_to_sph_alone=np.abs(code.particles.raw("position") - alone.particles.raw("position")).max()
+             / scale)
     assert np.abs(code.particles.raw("position") - alone.particles.raw("position")).max() < tol("stiff.sedov_fast_vs_sph") * scale

@@ -40,11 +40,13 @@ def expand(integrator, energy_factor=0.5):
 
 
 @pytest.mark.parametrize("integrator", ["fast", "ind"])
-def test_free_expansion_is_homologous_adiabatic_and_conserves_energy_and_momentum(integrator):
+def test_free_expansion_is_homologous_adiabatic_and_conserves_energy_and_momentum(integrator, measured):
     growth, stretch, err, momentum = expand(integrator)
     assert np.all(np.abs(np.percentile(stretch, [5, 50]) - 2) < 0.02)  # r ~ v t: doubled with t
     assert 0 < growth < tol("stiff.vacuum_entropy_growth")
     assert err < tol("fast.hot_energy")
     assert momentum < tol("sph.momentum_block")
     growth_half, _, _, _ = expand(integrator, energy_factor=0.25)
+    measured(entropy_growth=growth, entropy_growth_half_energy_factor=growth_half, energy_error=err,
+             momentum=momentum)
     assert growth / growth_half > tol("stiff.vacuum_entropy_order2_ratio")
