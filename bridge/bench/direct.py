@@ -20,15 +20,16 @@ from codes.ic import plummer
 
 from .machine import cpu_name, kernels_line
 
-__all__ = ["bench_direct", "measure_peak"]
+__all__ = ["bench_direct", "best_time", "measure_peak"]
 
 
-def _best(fn, repeats: int) -> float:
+def best_time(fn, repeats: int, clock=time.perf_counter) -> float:
+    """The shortest of ``repeats`` timings of ``fn()`` on ``clock`` (wall time unless told)."""
     best = np.inf
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = clock()
         fn()
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, clock() - t0)
     return best
 
 
@@ -37,7 +38,7 @@ def measure_peak(threads: int) -> float:
     iters = 20_000_000
     if _core.fma_flops(1000, threads)[1] == 0:  # warm up; width 0: no FMA unit known
         return float("nan")
-    t = _best(lambda: _core.fma_flops(iters, threads), 3)
+    t = best_time(lambda: _core.fma_flops(iters, threads), 3)
     return _core.fma_flops(iters, threads)[0] / t
 
 
@@ -52,7 +53,7 @@ def _rebound_pairs_per_s(x, m, eps) -> float:
     v = particle_views(sim)
     v["position"][...] = x
     v["mass"][...] = m
-    t = _best(lambda: rebound.clibrebound.reb_simulation_update_acceleration(ctypes.byref(sim)), 2)
+    t = best_time(lambda: rebound.clibrebound.reb_simulation_update_acceleration(ctypes.byref(sim)), 2)
     return len(m) * (len(m) - 1) / t
 
 
@@ -74,14 +75,14 @@ def bench_direct(sizes=(10_000, 30_000), threads=(1, 2), numpy_targets: int = 20
         idx = np.arange(n, dtype=np.int64)
         eps = 0.01
         tgt = np.ascontiguousarray(x[:numpy_targets])
-        t_np = _best(lambda: direct_field_numpy(tgt, x, m, eps, self_index=idx[:numpy_targets]), 2)
+        t_np = best_time(lambda: direct_field_numpy(tgt, x, m, eps, self_index=idx[:numpy_targets]), 2)
         r_np = numpy_targets * n / t_np
         r_rb = _rebound_pairs_per_s(x, m, eps)
         rows = []
         for th in threads:
-            t = _best(lambda: direct_field(x, x, m, eps, self_index=idx, threads=th), 3)
+            t = best_time(lambda: direct_field(x, x, m, eps, self_index=idx, threads=th), 3)
             rows.append(("direct C++", th, n * n / t))
-            t = _best(lambda: direct_field(x, x, m, eps, self_index=idx, threads=th, precision="mixed"), 3)
+            t = best_time(lambda: direct_field(x, x, m, eps, self_index=idx, threads=th, precision="mixed"), 3)
             rows.append(("direct C++ mixed", th, n * n / t))
         rows += [("numpy (twin)", 1, r_np), ("rebound basic", 1, r_rb)]
         for name, th, rate in rows:

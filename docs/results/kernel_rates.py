@@ -29,13 +29,10 @@ import numpy as np
 N_TREE, THETA, EPS, N_DIRECT = 100_000, 0.7, 1e-3, 20_000
 
 
-def _cpu_best(fn, repeats: int = 3) -> float:
-    best = np.inf
-    for _ in range(repeats):
-        t0 = time.process_time()
-        fn()
-        best = min(best, time.process_time() - t0)
-    return best
+def _cpu_best(fn) -> float:
+    from bridge.bench.direct import best_time
+
+    return best_time(fn, 3, time.process_time)
 
 
 def one_set() -> dict:
