@@ -90,6 +90,8 @@ JOBS = {
                              ("30", "0.15", 45.0))},
     "evrard_profile": Job(("evrard_profile.json",), "docs/results/hydro_validation.md", 20.0,
                           ("docs/results/evrard_profile.py", "5000,30000", "docs/results/evrard_profile.json")),
+    "galaxy_ic_checks": Job(("galaxy_ic_checks.json",), "docs/galaxy_ic.md", 5.0,
+                            ("docs/results/galaxy_ic_checks.py", "docs/results/galaxy_ic_checks.json")),
 }
 
 
