@@ -1,6 +1,7 @@
 """The numbers of docs/galaxy_ic.md (and the unit and reader numbers of docs/io.md), regenerated (issue 15).
 
-    python docs/results/galaxy_ic_checks.py [OUT.json]   (about 3 CPU-minutes on the 2-core development VM)
+    python docs/results/galaxy_ic_checks.py [OUT.json]   (a few CPU-minutes on the 2-core development VM,
+                                                          most of it the four tree-gravity runs)
 
 Every number is computed here from codes.ic.galaxy (and, for docs/io.md, astropy, unyt, pynbody
 and swiftsimio), the same quantities tests/ic/test_galaxy.py asserts where it asserts them:
@@ -422,7 +423,7 @@ def io_numbers() -> dict:
             "relative_spread": {"msun": spread(msun_g), "kpc": spread(kpc_cm), "gyr": spread(gyr_s)},
             "unyt_msun_over_astropy_minus_1": msun_g["unyt"] / msun_g["astropy"] - 1,
             "gadget_time_unit_gyr": gadget_time_gyr,
-            "gadget_time_unit_5_figures_rel_offset": float(np.format_float_positional(gadget_time_gyr, 5)) / gadget_time_gyr - 1,
+            "gadget_time_unit_5_figures_rel_offset": float(f"{gadget_time_gyr:.5g}") / gadget_time_gyr - 1,
             "kernel_gamma": dict(KERNEL_GAMMA),
             "h_swift_over_h": {k: 2.0 / v for k, v in KERNEL_GAMMA.items()},
             "swiftsimio_image_gamma": {"slice_and_volume": float(slice_gamma), "projection": float(projection_gamma)},
