@@ -96,6 +96,8 @@ JOBS = {
                        "docs/results/validation.json", "tests/reference/test_gravity_vs_rebound.py",
                        "tests/reference/test_lagrangian1d.py", "tests/reference/test_evrard_vs_1d.py", "tests/stiff",
                        "tests/contract/test_gravity_contract.py")),
+    "galaxy_ic_checks": Job(("galaxy_ic_checks.json",), "docs/galaxy_ic.md", 5.0,
+                            ("docs/results/galaxy_ic_checks.py", "docs/results/galaxy_ic_checks.json")),
 }
 
 
