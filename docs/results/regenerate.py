@@ -81,6 +81,13 @@ JOBS = {
     "sph_terms": Job(("sph_terms.json",), "docs/results/sph_terms.md", 15.0,
                      ("docs/results/sph_terms.py", "docs/results/sph_terms.json")),
     "bench_sph_terms": Job((), "docs/results/bench_sph_terms.md", 5.0, ("-m", "bridge", "bench", "sph", "--sizes", "1e4,1e5")),
+    # the kernels (issue 12; docs/benchmarks.md): peers installed beside the package, nothing else running
+    "kernel_rates": Job(("kernel_rates.json",), "docs/tree.md", 3.0,
+                        ("docs/results/kernel_rates.py", "docs/results/kernel_rates.json")),
+    "bench_direct": Job((), "docs/results/bench_direct.md", 3.0, ("-m", "bridge", "bench", "direct")),
+    **{f"bench_tree_{size}": Job((), "docs/results/bench_tree.md", minutes,
+                                 ("-m", "bridge", "bench", "tree", "--sizes", size, "--thetas", theta))
+       for size, theta, minutes in (("1e5", "0.7", 2.0), ("1e6", "0.75", 8.0))},
     "evrard_bounce": Job((), "docs/results/evrard_bounce.md", 60.0, ("docs/results/evrard_bounce.py", "10000", "out.json")),
     **{f"energy_evrard{k}k_cfl{c.replace('.', '')}": Job(
         (f"energy_evrard{k}k_cfl{c.replace('.', '')}.json",), "docs/sph.md", minutes,
