@@ -53,9 +53,9 @@ def measured(request):
         for k, v in values.items():
             if isinstance(v, (bool, str)) or np.issubdtype(np.asarray(v).dtype, np.integer):
                 store[k] = np.asarray(v).tolist() if not isinstance(v, (bool, str)) else v
-            else:  # six significant digits: what a table quotes, without the last bits' noise
+            else:  # seven significant digits: what a table quotes, without the last bits' noise
                 a = np.asarray(v, dtype=float)
-                store[k] = np.vectorize(lambda x: float(f"{x:.6g}"), otypes=[float])(a).tolist()
+                store[k] = np.vectorize(lambda x: float(f"{x:.7g}"), otypes=[float])(a).tolist()
 
     return record
 

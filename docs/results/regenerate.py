@@ -102,7 +102,9 @@ JOBS = {
                       ("-m", "pytest", "-q", "-p", "no:cacheprovider", "-m", "slow or not slow", "--measured",
                        "docs/results/validation.json", "tests/reference/test_gravity_vs_rebound.py",
                        "tests/reference/test_lagrangian1d.py", "tests/reference/test_evrard_vs_1d.py", "tests/stiff",
-                       "tests/contract/test_gravity_contract.py")),
+                       "tests/contract/test_gravity_contract.py", "tests/hydro/test_analytic.py",
+                       "tests/hydro/test_gresho.py", "tests/hydro/test_viscosity_switch.py",
+                       "tests/hydro/test_conductivity.py")),
     "galaxy_ic_checks": Job(("galaxy_ic_checks.json",), "docs/galaxy_ic.md", 5.0,
                             ("docs/results/galaxy_ic_checks.py", "docs/results/galaxy_ic_checks.json")),
 }

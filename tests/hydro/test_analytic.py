@@ -79,10 +79,12 @@ def test_vacuum_and_bad_states_are_refused():
         riemann((1.0, 0.0, -1.0), (1.0, 0.0, 1.0))
 
 
-def test_sedov_constant_converges_to_the_classical_values():
+def test_sedov_constant_converges_to_the_classical_values(measured):
     # xi0 = 1.15166 for gamma = 5/3 (five decimals) and Taylor's (1950) 1.033 for gamma = 1.4 (air)
     fine = {g: sedov(g, n=16000, xi_min=0.01).xi0 for g in (5 / 3, 1.4)}
     default = {g: sedov(g).xi0 for g in (5 / 3, 1.4)}
+    measured(xi0_gamma_5_3=default[5 / 3], xi0_gamma_1_4=default[1.4],
+             default_over_fine_grid=[abs(default[g] / fine[g] - 1) for g in (5 / 3, 1.4)])
     assert abs(default[5 / 3] - 1.15166) < 1e-5 and abs(fine[5 / 3] - 1.15166) < 1e-5
     assert abs(default[1.4] - 1.033) < 5e-4 and abs(fine[1.4] - 1.033) < 5e-4
     for g in fine:  # the default grid is converged to the digits the tests use

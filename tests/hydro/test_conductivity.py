@@ -22,7 +22,7 @@ def static_dudt(**params):
     return code._dudt.copy(), code._mass, code._u0
 
 
-def test_velocity_signal_is_off_in_gas_at_rest_and_the_pressure_signal_is_not():
+def test_velocity_signal_is_off_in_gas_at_rest_and_the_pressure_signal_is_not(measured):
     off, m, u = static_dudt()
     assert np.all(off == 0.0)  # at rest: no PdV work, no viscosity
     vel, _, _ = static_dudt(conductivity=True, conductivity_signal="velocity")
@@ -30,6 +30,8 @@ def test_velocity_signal_is_off_in_gas_at_rest_and_the_pressure_signal_is_not():
     prs, _, _ = static_dudt(conductivity=True, conductivity_signal="pressure")
     assert np.abs(prs).max() > 0.1
     # a diffusion: hot gas loses, cold gains, and the total is conserved to round-off
+    measured(correlation_with_u=np.corrcoef(prs, u - u.mean())[0, 1],
+             total_over_sum_abs=abs(np.dot(m, prs)) / np.dot(m, np.abs(prs)))
     assert np.corrcoef(prs, u - u.mean())[0, 1] < -0.9
     assert abs(np.dot(m, prs)) < 1e-13 * np.dot(m, np.abs(prs))
 

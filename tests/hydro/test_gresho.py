@@ -18,7 +18,7 @@ from codes.analytic import gresho_pressure, gresho_velocity
 from codes.ic import gresho_vortex
 
 
-def test_the_exact_solution_is_in_equilibrium_and_the_ic_is_it():
+def test_the_exact_solution_is_in_equilibrium_and_the_ic_is_it(measured):
     # dP/dr = rho v_phi^2 / r, by central differences of the closed forms (rho = 1)
     r = np.linspace(0.01, 0.6, 500)
     dr = 1e-6
@@ -27,7 +27,9 @@ def test_the_exact_solution_is_in_equilibrium_and_the_ic_is_it():
     assert np.allclose(dPdr[~kinks], gresho_velocity(r[~kinks]) ** 2 / r[~kinks], rtol=1e-6, atol=1e-8)
     p, box = gresho_vortex(16)
     assert tuple(box) == (1.0, 1.0, 6 / 16)
-    assert l1_velocity(p.raw("position"), p.raw("velocity")) < tol("gresho.initial_l1")
+    l1 = l1_velocity(p.raw("position"), p.raw("velocity"))
+    measured(initial_l1_velocity=l1)
+    assert l1 < tol("gresho.initial_l1")
 
 
 def _l1(n, variant="density-energy"):
@@ -39,13 +41,15 @@ def _l1(n, variant="density-energy"):
     return r["L1 v"]
 
 
-def test_l1_velocity_error_falls_with_resolution():
+def test_l1_velocity_error_falls_with_resolution(measured):
     e16, e24 = _l1(16), _l1(24)
+    measured(n=[16, 24], l1_v=[e16, e24])
     assert e24 < e16 / tol("gresho.fall_16_24")
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("variant", ["density-energy", "density-energy+switch+conductivity"])
-def test_l1_velocity_error_falls_to_n48(variant):
+def test_l1_velocity_error_falls_to_n48(variant, measured):
     e24, e48 = _l1(24, variant), _l1(48, variant)
+    measured(n=[24, 48], l1_v=[e24, e48])
     assert e48 < e24 / tol("gresho.fall_24_48") and e48 < tol("gresho.l1_48")
