@@ -1,0 +1,69 @@
+"""Peak memory per rank of the distributed tree gravity (issue 13: memory per rank goes as N/n plus the LET).
+
+Usage: OMP_NUM_THREADS=1 mpiexec -n K python -m mpi4py docs/results/parallel/memory.py N OUT.json
+
+Nobody holds all N: each rank draws its own N/K particles of a Plummer sphere (seed 1 + rank, masses
+1/N), the ranks agree on Morton domains from equal-cost samples (codes.parallel.Decomposition) and send
+every particle to its owner (one Alltoallv per array); each rank then builds the tree of its domain and
+evaluates the field of all N particles at its own (``DistributedTreeGravity.accelerations``: the LET
+exchange). Peak resident set size (``ru_maxrss``) on each rank after the imports, after its particles
+arrived, and after the field; with the particles held and the LET nodes and particles received. A
+rank's growth after the imports is its data: particles, tree, LET and the exchange buffers.
+"""
+
+from __future__ import annotations
+
+import json
+import resource
+import sys
+
+import numpy as np
+
+
+def peak_mib() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # Linux: kilobytes
+
+
+def main(n: int, out_file: str) -> None:
+    from bridge.bench.machine import provenance
+    from codes import Particles
+    from codes.ic import plummer
+    from codes.parallel import Decomposition, DistributedTreeGravity, world
+
+    comm = world()
+    row = {"rank": comm.rank, "imports_mib": peak_mib()}
+    local = n // comm.size + (1 if comm.rank < n % comm.size else 0)
+    p = plummer(local, seed=1 + comm.rank)
+    pos, vel = p.raw("position"), p.raw("velocity")
+    dec = Decomposition(comm)
+    dec.bounds(pos)
+    keys = dec.keys(pos)
+    dec.balance(keys, np.ones(local))
+    got = dec.migrate(dec.owner(keys), {"position": pos, "velocity": vel})
+    del p, pos, vel, keys
+    mine = len(got["position"])
+    row.update(particles=mine, ic_mib=peak_mib())
+    gravity = DistributedTreeGravity(epsilon=0.01, theta=0.5, comm=comm)
+    gravity.particles.add_particles(Particles(mine, mass=np.full(mine, 1.0 / n), position=got["position"],
+                                              velocity=got["velocity"]))
+    del got
+    gravity.accelerations()
+    row.update(field_mib=peak_mib(), let_nodes=gravity.let["let_nodes"], let_particles=gravity.let["let_particles"])
+    keys = ("rank", "particles", "imports_mib", "ic_mib", "field_mib", "let_nodes", "let_particles")
+    table = comm.allgather("check", np.array([[float(row[k]) for k in keys]])).reshape(comm.size, len(keys))
+    rows = [{k: (int(v) if k in ("rank", "particles", "let_nodes", "let_particles") else float(v))
+             for k, v in zip(keys, r)} for r in table]
+    if comm.rank == 0:
+        where = provenance()
+        where["command"] = f"mpiexec -n {comm.size} python -m mpi4py docs/results/parallel/memory.py {n} {out_file}"
+        out = {"provenance": where, "n": n, "ranks": comm.size, "per_rank": rows}
+        with open(out_file, "w") as f:
+            json.dump(out, f, indent=1)
+        for r in rows:
+            print(f"rank {r['rank']}/{comm.size}: {r['particles']} particles, LET {r['let_nodes']} nodes + "
+                  f"{r['let_particles']} particles; peak RSS MiB: imports {r['imports_mib']:.0f}, particles "
+                  f"{r['ic_mib']:.0f}, field {r['field_mib']:.0f} (data {r['field_mib'] - r['imports_mib']:.0f})")
+
+
+if __name__ == "__main__":
+    main(int(float(sys.argv[1])), sys.argv[2] if len(sys.argv) > 2 else "memory.json")
