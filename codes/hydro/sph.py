@@ -213,6 +213,10 @@ class SPH(BlockStepHydro):
                   check=_instance_or_none(SupernovaFeedback, "codes.hydro.SupernovaFeedback(rate, energy, ...)")),
     ]
 
+    # the distributed code's communicator (codes/parallel/sph.py DistributedSPH: ghosts of other ranks'
+    # particles in the walks, collective steps); None: this process holds every particle
+    _comm = None
+
     def __init__(self, converter=None, **parameters):
         super().__init__(converter, **parameters)
         self.counters = SPHCounters()
@@ -541,12 +545,12 @@ class SPH(BlockStepHydro):
             # particles starting steps at an arbitrary tick would get steps of a tick or so,
             # and the limiter would spread them (seen in the galaxy scene: every gas particle
             # at level 6 after one event, level 40 for the heated ones)
-            T_next = int(self._t1.min())
+            T_next = self._next_step_end()
             if T_next > T_stop:
                 break
             self._T = T_next
             act = np.flatnonzero(self._t1 == T_next)
-            if act.size:
+            if act.size or self._comm is not None:  # distributed: every rank takes part in every step
                 self._advance(T_next, act)
             self._apply_feedback()
         self._T = T_stop
@@ -561,6 +565,15 @@ class SPH(BlockStepHydro):
         self.counters.seconds_total += _time.perf_counter() - t_start
 
     # ------------------------------------------------------------------ internals
+    def _next_step_end(self) -> int:
+        """The tick of the next step end (DistributedSPH: the earliest over every rank)."""
+        return int(self._t1.min())
+
+    def _owned_wakeups(self, maxlev: np.ndarray) -> np.ndarray:
+        """The limiter's marks per tree slot of this code's particles (DistributedSPH: ghost slots' marks
+        reduced onto their owners, with those other ranks' targets made on this rank's particles)."""
+        return maxlev
+
     @property
     def _eos(self):
         p = self.parameters
@@ -966,12 +979,15 @@ class SPH(BlockStepHydro):
         t0 = _time.perf_counter()
         # only a target more than limiter_levels below the longest step anywhere can
         # wake a neighbour: the others skip the walk (a uniform full step skips all)
-        longest = min(int(self._level.min()), int(st.level.min()))
+        # (distributed: the other ranks' levels are not known here, so only level >= 0 is used, and every
+        # rank takes part in the reduction of the wake-ups)
+        longest = min(int(self._level.min()), int(st.level.min())) if self._comm is None else -1
         lim = np.flatnonzero(st.level - p.limiter_levels > longest)
-        if lim.size:
-            st.maxlev = np.full(len(self._level), -1, dtype=np.int64)
+        if lim.size or self._comm is not None:
+            st.maxlev = np.full(len(self._H_s), -1, dtype=np.int64)  # per tree slot (and ghost slot)
             self._scatter(np.ascontiguousarray(st.slots[lim]), np.ascontiguousarray(st.level[lim]), st.maxlev,
                           self._threads(lim.size, SERIAL_BELOW_ACTIVE))
+            st.maxlev = self._owned_wakeups(st.maxlev)
             st.level = np.maximum(st.level, st.maxlev[st.slots] - p.limiter_levels)
         self._check_levels(st.level, st.act, st.t)
         self.counters.seconds_limiter += _time.perf_counter() - t0

@@ -1,0 +1,174 @@
+"""SPH on a rank's domain: the serial SPH code (codes/hydro/sph.py) over local plus ghost particles.
+
+Each rank adds only its own gas particles (its domain, e.g. from
+:class:`~codes.parallel.Decomposition`) and runs :class:`~codes.hydro.SPH`'s
+block steps on them; every rank takes part in every step. At each step end,
+after every local particle is predicted (the serial phase 1):
+
+1. **ghosts** (codes/parallel/halos.py): the halo of every rank's active targets
+   with their predicted H grown by ``margin``; the ghosts' predicted tree-order
+   fields (every ``*_s`` buffer of codes/hydro/sph_state.py, so a formulation's
+   own buffers travel too) in one Alltoallv (phase "sph halos");
+2. the ghosts get their own octree; the local tree followed by the ghost tree is
+   one forest (pre-order, the walk runs on from one root to the next; node and
+   slot indices shifted), the walks of the serial C++ loops see local and ghost
+   particles alike;
+3. **density** (the serial phase): if any H on any rank outgrew the halo's
+   margin (:meth:`Halo.covers`, one Allreduce), the halo is rebuilt with the
+   larger H and the density redone from the same predicted H, so each target
+   iterates over every particle within its kernel, as in the serial code;
+4. the fields the density phase changed go to the ghosts again (one Alltoallv),
+   then the **force** phase: r < max(H_i, H_j) in both directions is complete by
+   the halo's construction;
+5. the **limiter** (Saitoh & Makino 2009): targets mark local and ghost slots,
+   the ghost marks go back to their owners reduced by max (one Alltoallv), so an
+   owner wakes a particle a remote target needs woken;
+6. the next step end is one Allreduce MIN of integer ticks (phase "reductions").
+
+Results are the serial code's up to summation order (tests/parallel/mpi_sph_checks.py).
+Not available across ranks (refused with the reason): ``inject_energy`` (the prompt
+response's kernel neighbours) and ``feedback``. With one rank every call is the
+serial code's, bit for bit.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._native import _core
+from ..errors import ParameterError, ParticleError
+from ..hydro.sph import LEAF_SIZE, SERIAL_BELOW_N, SPH
+from ..hydro.sph_state import DERIVED
+from .comm import Comm, world
+from .halos import build_halo
+
+__all__ = ["MARGIN", "DistributedSPH"]
+
+MARGIN = 0.1  # halo for H up to 1.1x the predicted one; beyond, covers() rebuilds it
+
+# the tree-order buffers the C++ loops read (sph_state.DERIVED "..._s"), and the tree's node arrays
+_BUFFERS = tuple(f.attr for f in DERIVED if f.rows == "particle" and f.name.endswith("_s"))
+_UNCHANGED = ("_pos_s", "_vel_s", "_mass_s")  # not written by the density phase: sent once per step
+_TREE = ("_tree_begin", "_tree_end", "_tree_next", "_lo", "_hi", "_hmax")
+
+
+class DistributedSPH(SPH):
+    """SPH over this rank's gas particles, with every rank's neighbours (collective steps under mpiexec)."""
+
+    name = "sph-mpi"
+
+    def __init__(self, converter=None, comm: Comm | None = None, margin: float = MARGIN, **parameters):
+        super().__init__(converter, **parameters)
+        self.comm = world() if comm is None else comm
+        if not (np.isfinite(margin) and margin >= 0):
+            raise ParameterError(f"{self.name}: margin = {margin!r} must be finite and >= 0 (the halo's H growth)")
+        self.margin = float(margin)
+        self._comm = self.comm if self.comm.size > 1 else None
+        self._local = None  # the local buffers while the forest is in place
+        # halos built, rebuilt (an H outgrew the margin), ghosts received, field exchanges, and this rank's
+        # particles the limiter marked from other ranks' targets (summed over steps)
+        self.halo_counters = {"halos": 0, "rebuilds": 0, "ghosts": 0, "gathers": 0, "remote_marks": 0}
+
+    # ------------------------------------------------------------------ refusals and the collective tick
+    def _commit(self):
+        if self._comm is not None:
+            p = self.parameters
+            if p.feedback is not None:
+                raise ParameterError(f"{self.name}: parameters.feedback is not available across ranks (energy "
+                                     "injection needs the prompt response's kernel neighbours on other ranks, not "
+                                     "built); run it on one rank")
+            counts = self.comm.allgather("reductions", np.array([len(self.particles)], dtype=np.int64))
+            few = np.flatnonzero(counts <= self._n_ngb)
+            if few.size:
+                r = int(few[0])
+                raise ParticleError(
+                    f"{self.name}: rank {r} of {self.comm.size} has {int(counts[r])} gas particles, not more than "
+                    f"n_neighbours = {self._n_ngb}; every rank needs a domain of more particles than that (an empty "
+                    "domain included): run on fewer ranks or with more particles")
+        super()._commit()
+
+    def inject_energy(self, indices, du) -> None:
+        if self._comm is not None:
+            raise ParameterError(f"{self.name}.inject_energy is not available across ranks (the prompt response "
+                                 "needs kernel neighbours on other ranks, not built); run it on one rank")
+        super().inject_energy(indices, du)
+
+    def _next_step_end(self) -> int:
+        if self._comm is None:
+            return super()._next_step_end()
+        return int(self.comm.allreduce("reductions", np.array([self._t1.min()], dtype=np.int64), "min")[0])
+
+    # ------------------------------------------------------------------ the phases with ghosts
+    def _density(self, st):
+        if self._comm is None:
+            return super()._density(st)
+        n = len(self._order)
+        self._local = {a: getattr(self, a) for a in _BUFFERS + _TREE}
+        H_halo = self._local["_H_s"]  # predicted H; the local buffers keep the predicted values all step
+        box = self.parameters.box
+        while True:
+            halo = build_halo(self.comm, self._local["_pos_s"], H_halo, st.slots, box=box, margin=self.margin)
+            self.halo_counters["halos"] += 1
+            self._forest(halo)
+            super()._density(st)
+            if halo.covers(self._H_s[:n]):
+                break
+            self.halo_counters["rebuilds"] += 1
+            H_halo = np.maximum(H_halo, self._H_s[:n])
+        self._halo = halo
+        self.halo_counters["ghosts"] += halo.n_ghosts
+        # the density phase's results of remote targets (H, rho, A, c, ...) onto their ghosts, and the ghost
+        # tree's largest H for the force walk
+        new = halo.gather({a: getattr(self, a)[:n] for a in _BUFFERS if a not in _UNCHANGED})
+        self.halo_counters["gathers"] += 1
+        g = self._ghost_order
+        for a, v in new.items():
+            getattr(self, a)[n:] = v[g]
+        _core.sph_node_hmax(self._tree_begin, self._tree_end, self._tree_next, self._H_s, self._hmax,
+                            self._threads(len(self._H_s), SERIAL_BELOW_N))
+
+    def _forest(self, halo):
+        """The forest [local tree, ghost tree] and the buffers [local rows, ghost rows] in place of the local ones."""
+        loc = self._local
+        n, n_nodes = len(self._order), len(loc["_tree_begin"])
+        ghosts = halo.gather({a: loc[a] for a in _BUFFERS})
+        self.halo_counters["gathers"] += 1
+        m = halo.n_ghosts
+        threads = self._threads(n + m, SERIAL_BELOW_N)
+        if m:
+            tr = _core.octree_build(np.ascontiguousarray(ghosts["_pos_s"]), LEAF_SIZE, threads)
+            g = np.asarray(tr["order"], dtype=np.int64)
+            tree = [np.concatenate([loc[k], np.asarray(tr[k2], dtype=loc[k].dtype) + shift])
+                    for k, k2, shift in (("_tree_begin", "begin", n), ("_tree_end", "end", n),
+                                         ("_tree_next", "next", n_nodes))]
+        else:
+            g = np.zeros(0, dtype=np.int64)
+            tree = [loc["_tree_begin"], loc["_tree_end"], loc["_tree_next"]]
+        self._ghost_order = g  # ghost slot k holds the k-th of g (gather order)
+        for a in _BUFFERS:
+            setattr(self, a, np.ascontiguousarray(np.concatenate([loc[a], ghosts[a][g].astype(loc[a].dtype)])))
+        self._tree_begin, self._tree_end, self._tree_next = (np.ascontiguousarray(t) for t in tree)
+        k = len(self._tree_begin)
+        self._lo, self._hi, self._hmax = np.empty((k, 3)), np.empty((k, 3)), np.empty(k)
+        _core.octree_bounds(self._tree_begin, self._tree_end, self._tree_next, self._pos_s, self._lo, self._hi,
+                            threads)
+
+    def _owned_wakeups(self, maxlev):
+        if self._comm is None:
+            return super()._owned_wakeups(maxlev)
+        n = len(self._order)
+        marks = np.empty(self._halo.n_ghosts)
+        marks[self._ghost_order] = maxlev[n:]
+        back = self._halo.return_to_owners(marks, n, "max")
+        self.halo_counters["remote_marks"] += int(np.count_nonzero(back >= 0))
+        return np.maximum(maxlev[:n], np.where(np.isfinite(back), back, -1).astype(np.int64))
+
+    def _commit_step(self, st, T_now):
+        if self._local is not None:  # the local tree and buffers back (their rows: the step's values)
+            n = len(self._order)
+            for a in _BUFFERS:
+                self._local[a][...] = getattr(self, a)[:n]
+            for a, v in self._local.items():
+                setattr(self, a, v)
+            self._local = None
+        super()._commit_step(st, T_now)

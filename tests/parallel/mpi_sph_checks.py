@@ -1,0 +1,183 @@
+"""SPH on ranks' domains (codes/parallel/sph.py) against the serial code:
+``mpiexec -n N python -m mpi4py tests/parallel/mpi_sph_checks.py``.
+
+Every rank builds the same gas set (seeded), keeps its Morton domain (codes.parallel.Decomposition)
+and runs :class:`~codes.parallel.DistributedSPH` on it; every rank also runs the serial
+:class:`~codes.hydro.SPH` on the whole set (the oracle). Compared by particle id:
+
+* **evrard** (open, an Evrard sphere of random particles with a hot centre, no gravity: levels 0-4):
+  after the first evaluation (every particle active) and after a block-step run to t = 0.05 (the
+  last evaluation of each particle, on steps where others were inactive): H, rho, the
+  acceleration and du/dt to ``sph_mpi.rel`` (relative; a and du/dt relative to their largest),
+  levels and step ends exactly;
+* **blast** (periodic lattice of cold gas, 8 hot particles in the middle): a block-step run to
+  t = 0.05 with the limiter active (a limiter-off serial run ends with other levels) matches the
+  serial run: positions, velocities, u, rho to ``sph_mpi.run_rel``, the last evaluations to
+  ``sph_mpi.rel``, the same levels, step ends and number of steps;
+* the limiter marked particles from other ranks' targets; the halo bytes and messages are
+  booked under "sph halos"; without ghosts (a halo of no targets) the density differs (the
+  check can fail);
+* a rank with too few particles is refused on every rank with the rank named.
+
+Prints one JSON line per rank and "ALL OK".
+"""
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from codes.errors import ParticleError
+from codes.hydro import SPH
+from codes.ic import evrard, lattice
+from codes.parallel import Decomposition, DistributedSPH, world
+from codes.parallel import sph as sph_mod
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from helpers import tol  # noqa: E402
+
+REL, RUN_REL = tol("sph_mpi.rel"), tol("sph_mpi.run_rel")
+
+
+def domain(comm, pos):
+    """Indices of the particles this rank owns (every rank holds the whole set: the same splitters)."""
+    dec = Decomposition(comm)
+    dec.bounds(pos)
+    keys = dec.keys(pos)
+    dec.balance(keys, np.ones(len(pos)))
+    return np.flatnonzero(dec.owner(keys) == comm.rank)
+
+
+def state(code):
+    """The code's per-particle state by id: last evaluation (H, rho, a, du/dt), levels, ticks, published state."""
+    pr = code.particles
+    ids = pr.raw("id")
+    o = np.argsort(ids)
+    return {"id": ids[o], "H": code._H0[o], "rho": code._rho0[o], "a": code._a[o], "dudt": code._dudt[o],
+            "level": code._level[o], "t1": code._t1[o], "x": pr.raw("position")[o], "v": pr.raw("velocity")[o],
+            "u": pr.raw("u")[o], "rho_pub": pr.raw("rho")[o]}
+
+
+def compare(comm, dist, ser, what):
+    """Max relative differences of this rank's particles to the serial ones (asserted on the caller's bound)."""
+    s = {k: v[np.searchsorted(ser["id"], dist["id"])] for k, v in ser.items()}
+    out = {}
+    for k in ("H", "rho"):
+        out[k] = float(np.max(np.abs(dist[k] / s[k] - 1)))
+    for k in ("a", "dudt"):
+        out[k] = float(np.max(np.abs(dist[k] - s[k])) / (np.max(np.abs(ser[k])) or 1.0))  # du/dt = 0 at rest
+    out["x"] = float(np.max(np.abs(dist["x"] - s["x"])))
+    for k in ("v", "u", "rho_pub"):
+        out[k] = float(np.max(np.abs(dist[k] - s[k])) / (np.max(np.abs(ser[k])) or 1.0))
+    out["levels_equal"] = bool(np.array_equal(dist["level"], s["level"]) and np.array_equal(dist["t1"], s["t1"]))
+    if comm.size == 1:  # DistributedSPH on one rank is the serial code
+        assert all(v == 0 for v in out.values() if not isinstance(v, bool)), f"{what}: one rank is not bitwise serial: {out}"
+    return {k: (comm.allreduce("check", np.array([float(v)]), "max")[0] if not isinstance(v, bool) else
+                bool(comm.allreduce("check", np.array([int(v)]), "min")[0])) for k, v in out.items()}
+
+
+def evrard_check(comm):
+    p = evrard(1500, sampling="random", seed=3)
+    p.raw("id")[...] = np.arange(len(p))
+    r = np.linalg.norm(p.raw("position"), axis=1)
+    p.raw("u")[...] = 0.05 + 2.0 * np.exp(-((r / 0.2) ** 2))  # a hot centre: short steps inside, long outside
+    mine = domain(comm, p.raw("position"))
+    params = dict(timestep=0.1, cfl=0.3)
+    ser = SPH(**params)
+    ser.particles.add_particles(p)
+    dist = DistributedSPH(comm=comm, **params)
+    dist.particles.add_particles(p[mine])
+    ser.evolve_model(0.0)
+    dist.evolve_model(0.0)
+    ser_first = SPH(**params)
+    ser_first.particles.add_particles(p)
+    ser_first.evolve_model(0.0)
+    first = compare(comm, state(dist), state(ser), "first")
+    ser.evolve_model(0.05)
+    dist.evolve_model(0.05)
+    run = compare(comm, state(dist), state(ser), "run")
+    for name, r in (("first evaluation", first), ("block steps", run)):
+        for k in ("H", "rho", "a", "dudt"):
+            assert r[k] < REL, f"evrard {name}: {k} differs from serial by {r[k]} (bound {REL})"
+        assert r["levels_equal"], f"evrard {name}: levels or step ends differ from serial"
+    assert ser.levels.max() - ser.levels.min() > 2, "the evrard run has no spread of levels: nothing inactive"
+    blind = None
+    if comm.size > 1:  # the check can fail: without ghosts (a halo of no targets) the boundary particles differ
+        real = sph_mod.build_halo
+        sph_mod.build_halo = lambda comm, pos, H, targets, **kw: real(comm, pos, H, targets[:0], **kw)
+        try:
+            code = DistributedSPH(comm=comm, **params)
+            code.particles.add_particles(p[mine])
+            code.evolve_model(0.0)
+        finally:
+            sph_mod.build_halo = real
+        blind = compare(comm, state(code), state(ser_first), "blind")["rho"]
+        assert blind > 1e3 * REL, f"without ghosts the density differs from serial by only {blind}"
+    return {"first": first, "run": run, "no_ghosts_rho": blind, "steps": ser.counters.steps, "local": len(mine),
+            "levels": [int(ser.levels.min()), int(ser.levels.max())], "halo": dict(dist.halo_counters)}
+
+
+def blast_check(comm):
+    p = lattice((12, 12, 12), 1.0 / 12, u=1e-4)
+    p.raw("id")[...] = np.arange(len(p))
+    r = np.linalg.norm(p.raw("position") - 0.5, axis=1)
+    p.raw("u")[r < 0.1] = 10.0  # 8 hot particles: levels 0-7, the limiter floors and wakes their surroundings
+    mine = domain(comm, p.raw("position"))
+    params = dict(timestep=1.0, box=(1.0, 1.0, 1.0))
+    t_end = 0.05
+    runs = {}
+    for name, cls, sel, extra in (("serial", SPH, slice(None), {}), ("no limiter", SPH, slice(None), {"limiter": False}),
+                                  ("dist", DistributedSPH, mine, {"comm": comm})):
+        code = cls(**params, **extra)
+        code.particles.add_particles(p[sel])
+        code.evolve_model(t_end)
+        runs[name] = code
+    ser, dist = state(runs["serial"]), state(runs["dist"])
+    off = state(runs["no limiter"])
+    assert not np.array_equal(off["level"], ser["level"]), "the limiter changed no level: it is not exercised"
+    r = compare(comm, dist, ser, "blast")
+    for k in ("x", "v", "u", "rho_pub"):
+        assert r[k] < RUN_REL, f"blast on {comm.size} ranks: {k} differs from one rank by {r[k]} (bound {RUN_REL})"
+    for k in ("H", "rho", "a", "dudt"):
+        assert r[k] < REL, f"blast on {comm.size} ranks: {k} differs from one rank by {r[k]} (bound {REL})"
+    assert r["levels_equal"], "blast: levels or step ends differ from one rank"
+    marks = comm.allreduce("check", np.array([runs["dist"].halo_counters["remote_marks"]]))[0]
+    assert comm.size == 1 or marks > 0, "no particle was marked by another rank's target: the wake-ups across ranks are not exercised"
+    steps = comm.allreduce("check", np.array([runs["dist"].counters.steps]), "max")[0]
+    assert steps == runs["serial"].counters.steps, f"blast: {steps} steps on the ranks, {runs['serial'].counters.steps} serial"
+    return {"run": r, "steps": int(steps), "local": len(mine), "levels": np.bincount(ser["level"]).tolist(),
+            "halo": dict(runs["dist"].halo_counters)}
+
+
+def refusal_check(comm):
+    """A rank whose domain has too few particles (here: none) is refused on every rank, naming the rank."""
+    p = evrard(400, sampling="random", seed=4)
+    code = DistributedSPH(comm=comm, timestep=0.01)
+    code.particles.add_particles(p if comm.rank == 0 else p[:0])
+    try:
+        code.evolve_model(0.0)
+    except ParticleError as err:
+        assert f"rank 1 of {comm.size} has 0 gas particles" in str(err), str(err)
+        return str(err)
+    raise AssertionError("a rank without particles was not refused")
+
+
+def main():
+    comm = world()
+    out = {"rank": comm.rank, "evrard": evrard_check(comm), "blast": blast_check(comm)}
+    if comm.size > 1:
+        out["refusal"] = refusal_check(comm)
+    rep = comm.report()
+    out["counters"] = rep
+    if comm.size > 1:
+        halo = rep.get("sph halos", {})
+        assert halo.get("bytes", 0) > 0 and halo.get("messages", 0) > 0, "no halo traffic booked under 'sph halos'"
+    print(json.dumps(out), flush=True)
+    comm.allreduce("check", np.array([1]))
+    if comm.rank == 0:
+        print("ALL OK", flush=True)
+
+
+if __name__ == "__main__":
+    main()
