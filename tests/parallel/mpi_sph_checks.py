@@ -131,8 +131,12 @@ def blast_check(comm):
                                   ("dist", DistributedSPH, mine, {"comm": comm})):
         code = cls(**params, **extra)
         code.particles.add_particles(p[sel])
+        before = comm.report()
         code.evolve_model(t_end)
         runs[name] = code
+    after = comm.report()  # the distributed run's traffic (it ran last)
+    traffic = {ph: {k: after[ph][k] - before.get(ph, {}).get(k, 0) for k in ("messages", "bytes", "rounds")}
+               for ph in after if ph in ("sph halos", "reductions")}
     ser, dist = state(runs["serial"]), state(runs["dist"])
     off = state(runs["no limiter"])
     assert not np.array_equal(off["level"], ser["level"]), "the limiter changed no level: it is not exercised"
@@ -147,7 +151,7 @@ def blast_check(comm):
     steps = comm.allreduce("check", np.array([runs["dist"].counters.steps]), "max")[0]
     assert steps == runs["serial"].counters.steps, f"blast: {steps} steps on the ranks, {runs['serial'].counters.steps} serial"
     return {"run": r, "steps": int(steps), "local": len(mine), "levels": np.bincount(ser["level"]).tolist(),
-            "halo": dict(runs["dist"].halo_counters)}
+            "halo": dict(runs["dist"].halo_counters), "traffic": traffic}
 
 
 def refusal_check(comm):
@@ -173,8 +177,10 @@ def main():
     if comm.size > 1:
         halo = rep.get("sph halos", {})
         assert halo.get("bytes", 0) > 0 and halo.get("messages", 0) > 0, "no halo traffic booked under 'sph halos'"
-    print(json.dumps(out), flush=True)
-    comm.allreduce("check", np.array([1]))
+    for r in range(comm.size):  # one line per rank, in rank order
+        if r == comm.rank:
+            print(json.dumps(out), flush=True)
+        comm.allreduce("check", np.array([1]))
     if comm.rank == 0:
         print("ALL OK", flush=True)
 
