@@ -7,6 +7,11 @@ neighbours of its densest particle; run to t = 5. Codes: SPH (hydro only) and
 the tree (self-gravity of the gas); nothing else is built. Each run reports
 the energy error against time and the paper's Tables 1 (wall time) and 2
 (steps and particle-steps).
+
+Under ``mpiexec -n N`` (``evrard`` only) every rank builds the same sphere, keeps
+its Morton domain and runs FAST with :class:`codes.parallel.DistributedSPH` and
+:class:`codes.parallel.DistributedTreeGravity` on it; the result adds the
+communication per phase (docs/parallel.md). With one rank it is the serial code.
 """
 
 from __future__ import annotations
@@ -15,16 +20,18 @@ import functools
 
 import numpy as np
 
+from codes.errors import ParameterError
 from codes.gravity import TreeGravity
 from codes.hydro import SPH
 from codes.ic import evrard
+from codes.parallel import DistributedSPH, DistributedTreeGravity, whole_set_domain, world
 
 from ..fast import FAST
 from ..runner import drive
 from .output import write_output
 from .progress import fast_progress
 from .registry import Parameter, Scene, declared, output_times, register
-from .tables import tables
+from .tables import communication, tables
 
 __all__ = ["build", "run", "tables", "profiles", "shock_radius", "DEFAULTS", "EVRARD", "EXPLOSION"]
 
@@ -38,9 +45,19 @@ def build(name: str = "evrard", n: int = 5000, integrator: str = "fast", cfl: fl
     """The scene's codes and its FAST (or Ind) integrator, ready to evolve.
 
     ``sph``: further SPH parameters (e.g. a formulation variant, bridge/variants.py)."""
-    gas = SPH(cfl=cfl, **(sph or {}))
-    gas.particles.add_particles(evrard(n, u=DEFAULTS[name]["u"]))
-    gravity = TreeGravity(epsilon=eps, theta=theta)
+    comm = world()
+    ic = evrard(n, u=DEFAULTS[name]["u"])
+    if comm.size == 1:
+        gas = SPH(cfl=cfl, **(sph or {}))
+        gas.particles.add_particles(ic)
+        gravity = TreeGravity(epsilon=eps, theta=theta)
+    else:  # under mpiexec: every rank builds the same sphere and keeps its Morton domain (docs/parallel.md)
+        if name == "explosion":
+            raise ParameterError("explosion under mpiexec: its heat injection needs the prompt response across "
+                                 "ranks, not built (issue 13); run it on one rank")
+        gas = DistributedSPH(cfl=cfl, comm=comm, **(sph or {}))
+        gas.particles.add_particles(ic[whole_set_domain(comm, ic.raw("position"), name)])
+        gravity = DistributedTreeGravity(epsilon=eps, theta=theta, comm=comm)
     system = FAST(gravity, [gas], dt_max=dt_max, step_factor=step_factor, integrator=integrator)
     if name == "explosion":
         # 0.1 |W| of heat into the kernel of the densest particle (prompt response in the SPH code)
@@ -72,6 +89,15 @@ def run(name: str = "evrard", n: int | None = None, t_end: float | None = None, 
     n = d["n"] if n is None else n
     t_end = d["t_end"] if t_end is None else t_end
     system, gas, gravity = build(name, n, integrator, **kw)
+    comm = gravity.comm if isinstance(gravity, DistributedTreeGravity) else None
+    if comm is not None:
+        asked = checkpoint is not None and (checkpoint.final or checkpoint.every or checkpoint.restart)
+        if asked or snapshots is not None or keep_state:
+            raise ParameterError(f"{name} under mpiexec: checkpoints, snapshots and the kept state are one file "
+                                 "per rank, not built yet (issue 13); run without --checkpoint/--snapshots")
+        checkpoint = None
+        if comm.rank != 0:
+            progress = lambda *a: None  # noqa: E731  (rank 0 shows it)
     times = output_times(t_end, outputs)
     args = dict(name=name, n=n, t_end=t_end, outputs=outputs, integrator=integrator, **kw)
     meta = {"scene": name, "integrator": integrator, "parameters": args}
@@ -93,6 +119,15 @@ def run(name: str = "evrard", n: int | None = None, t_end: float | None = None, 
         "table2": {"gravity steps": c.gravity_steps, "N_int,grav": c.gravity_particle_steps,
                    "hydro steps": hc.steps, "N_int,hydro": hc.particle_steps, "tree builds": tc.builds},
     }
+    if comm is not None:  # work summed over ranks, seconds the largest rank's, the communication per phase
+        work = comm.allreduce("check", np.array([len(gas.particles), c.gravity_particle_steps, hc.particle_steps,
+                                                 tc.builds], dtype=np.int64))
+        secs = comm.allreduce("check", np.array(list(out["table1"].values())), op="max")
+        out["n"] = int(work[0])
+        out["table1"] = dict(zip(out["table1"], (float(v) for v in secs), strict=True))
+        out["table2"].update({"N_int,grav": int(work[1]), "N_int,hydro": int(work[2]), "tree builds": int(work[3])})
+        out.update(ranks=comm.size, what=f"N = {int(work[0])} gas particles on {comm.size} ranks",
+                   communication=communication(comm))
     if keep_state:
         out["state"] = {f: gas.particles.raw(f).copy() for f in ("position", "velocity", "u", "h", "rho")}
     return out

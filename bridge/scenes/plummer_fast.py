@@ -31,18 +31,17 @@ import numpy as np
 from codes.collisionless import Collisionless
 from codes.errors import ParameterError
 from codes.ic import plummer
-from codes.parallel import Decomposition, DistributedTreeGravity, world
+from codes.parallel import DistributedTreeGravity, whole_set_domain, world
 
 from ..fast import FAST
 from ..runner import drive
 from .output import write_output
 from .progress import fast_progress
 from .registry import Scene, declared, output_times, register
-from .tables import tables
+from .tables import PHASES, communication, tables
 
 __all__ = ["build", "run", "table", "SCENE", "PHASES"]
 
-PHASES = ("gravity", "reductions", "migration", "decomposition")
 
 
 def build(n: int = 2000, integrator: str = "fast", eps: float = 0.02, theta: float = 0.5, step_factor: float = 0.05,
@@ -53,31 +52,12 @@ def build(n: int = 2000, integrator: str = "fast", eps: float = 0.02, theta: flo
         raise ParameterError(f"plummer_fast: {n} particles on {comm.size} ranks; give at least one per rank")
     p = plummer(n, seed=1)
     p.raw("id")[...] = np.arange(n)  # the IC's index: the same particle has the same id on any rank count
-    dec = Decomposition(comm)
-    dec.bounds(p.raw("position"))
-    keys = dec.keys(p.raw("position"))
-    dec.balance(keys, np.ones(n))  # every rank holds the whole IC here: the same samples everywhere
-    mine = np.flatnonzero(dec.owner(keys) == comm.rank)
-    counts = comm.allgather("decomposition", np.array([len(mine)], dtype=np.int64))
-    if counts.min() == 0:
-        raise ParameterError(f"plummer_fast: the domains of {n} particles on {comm.size} ranks leave rank "
-                             f"{int(np.argmin(counts))} empty (top cells hold too many); use fewer ranks")
+    mine = whole_set_domain(comm, p.raw("position"), "plummer_fast")  # every rank holds the whole IC here
     stars = Collisionless()
     stars.particles.add_particles(p[mine])
     gravity = DistributedTreeGravity(epsilon=eps, theta=theta, kernel=kernel, comm=comm)
     system = FAST(gravity, [stars], dt_max=dt_max, step_factor=step_factor, integrator=integrator)
     return system, stars, gravity, comm
-
-
-def communication(comm) -> dict:
-    """Per phase over all ranks (collective): messages and bytes summed, rounds, seconds the largest."""
-    rep = comm.report()
-    row = np.array([[rep.get(k, {}).get(f, 0) for f in ("messages", "bytes")] for k in PHASES], dtype=np.int64)
-    most = np.array([[rep.get(k, {}).get(f, 0) for f in ("rounds", "seconds")] for k in PHASES], dtype=np.float64)
-    tot = comm.allreduce("check", row.ravel()).reshape(row.shape)
-    top = comm.allreduce("check", most.ravel(), op="max").reshape(most.shape)
-    return {k: {"messages": int(tot[i, 0]), "bytes": int(tot[i, 1]), "rounds": int(top[i, 0]),
-                "seconds": float(top[i, 1])} for i, k in enumerate(PHASES)}
 
 
 def run(n: int = 2000, t_end: float = 1.0, outputs: int = 4, integrator: str = "fast", eps: float = 0.02,
@@ -123,16 +103,7 @@ def run(n: int = 2000, t_end: float = 1.0, outputs: int = 4, integrator: str = "
     }
 
 
-def table(results: list[dict]) -> str:
-    """Tables 1-2 and the energy error (bridge/scenes/tables.py), then the communication per phase."""
-    head = f"{'':<22}" + "".join(f"{r['integrator']:>14}" for r in results)
-    lines = [tables(results), "", f"communication on {results[0]['ranks']} rank(s), per phase: messages and bytes "
-             "summed over ranks, collective rounds, seconds waiting (largest rank)", head]
-    for k in PHASES:
-        for f in ("messages", "bytes", "rounds"):
-            lines.append(f"{k + ' ' + f:<22}" + "".join(f"{r['communication'][k][f]:>14d}" for r in results))
-        lines.append(f"{k + ' seconds':<22}" + "".join(f"{r['communication'][k]['seconds']:>14.3f}" for r in results))
-    return "\n".join(lines)
+table = tables  # Tables 1-2, the energy error, the communication per phase
 
 
 SCENE = register(Scene(

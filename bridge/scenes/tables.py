@@ -1,8 +1,24 @@
-"""The paper's Tables 1 and 2 and the energy error, one column per run (Saitoh & Makino 2010)."""
+"""The paper's Tables 1 and 2 and the energy error, one column per run (Saitoh & Makino 2010), and the
+communication per phase of a run under mpiexec (codes/parallel/comm.py)."""
 
 from __future__ import annotations
 
-__all__ = ["tables"]
+import numpy as np
+
+__all__ = ["PHASES", "communication", "tables"]
+
+PHASES = ("gravity", "sph halos", "reductions", "migration", "decomposition")
+
+
+def communication(comm) -> dict:
+    """Per phase over all ranks (collective): messages and bytes summed, rounds, seconds the largest."""
+    rep = comm.report()
+    row = np.array([[rep.get(k, {}).get(f, 0) for f in ("messages", "bytes")] for k in PHASES], dtype=np.int64)
+    most = np.array([[rep.get(k, {}).get(f, 0) for f in ("rounds", "seconds")] for k in PHASES], dtype=np.float64)
+    tot = comm.allreduce("check", row.ravel()).reshape(row.shape)
+    top = comm.allreduce("check", most.ravel(), op="max").reshape(most.shape)
+    return {k: {"messages": int(tot[i, 0]), "bytes": int(tot[i, 1]), "rounds": int(top[i, 0]),
+                "seconds": float(top[i, 1])} for i, k in enumerate(PHASES)}
 
 
 def tables(results: list[dict]) -> str:
@@ -20,4 +36,12 @@ def tables(results: list[dict]) -> str:
     lines += ["", "energy error (E - E0 - injected + radiated) / |E0| against time", f"{'t':<22}" + head[22:]]
     for i, h in enumerate(r0["history"]):
         lines.append(f"{h['t']:<22.4f}" + "".join(f"{r['history'][i]['dE/E']:>14.2e}" for r in results))
+    if "communication" in r0:
+        lines += ["", f"communication on {r0['ranks']} rank(s), per phase: messages and bytes summed over ranks, "
+                  "collective rounds, seconds waiting (largest rank)", head]
+        for k in r0["communication"]:
+            for f in ("messages", "bytes", "rounds"):
+                lines.append(f"{k + ' ' + f:<22}" + "".join(f"{r['communication'][k][f]:>14d}" for r in results))
+            lines.append(f"{k + ' seconds':<22}" + "".join(f"{r['communication'][k]['seconds']:>14.3f}"
+                                                           for r in results))
     return "\n".join(lines)

@@ -6,11 +6,11 @@ The foundation of the distributed codes (docs/parallel.md): SPMD under
 """
 
 from .comm import Comm, PhaseCounters, world
-from .decompose import BITS, Decomposition, morton_keys
+from .decompose import BITS, Decomposition, morton_keys, whole_set_domain
 from .gravity import ring_direct_field
 from .halos import Halo, build_halo
 from .sph import DistributedSPH
 from .tree import DistributedTreeGravity, let_field
 
-__all__ = ["Comm", "PhaseCounters", "world", "Decomposition", "morton_keys", "BITS", "ring_direct_field", "Halo",
+__all__ = ["Comm", "PhaseCounters", "world", "Decomposition", "morton_keys", "whole_set_domain", "BITS", "ring_direct_field", "Halo",
            "build_halo", "DistributedSPH", "DistributedTreeGravity", "let_field"]

@@ -20,9 +20,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import ParameterError
 from .comm import Comm
 
-__all__ = ["BITS", "morton_keys", "Decomposition"]
+__all__ = ["BITS", "morton_keys", "Decomposition", "whole_set_domain"]
 
 BITS = 21  # per axis: 63-bit keys
 
@@ -111,3 +112,20 @@ class Decomposition:
         mx = self.comm.allreduce("decomposition", mine, op="max")[0]
         total = self.comm.allreduce("decomposition", mine, op="sum")[0]
         return float(mx / (total / self.comm.size)) if total > 0 else 1.0
+
+
+def whole_set_domain(comm: Comm, pos: np.ndarray, what: str) -> np.ndarray:
+    """Indices of the particles this rank owns when every rank holds the whole (same) set ``pos``.
+
+    Equal particle counts cut on top-cell boundaries (the same samples on every rank, so the same
+    splitters); a rank left with no particle is refused on every rank, ``what`` naming the set."""
+    dec = Decomposition(comm)
+    dec.bounds(pos)
+    keys = dec.keys(pos)
+    dec.balance(keys, np.ones(len(pos)))
+    mine = np.flatnonzero(dec.owner(keys) == comm.rank)
+    counts = comm.allgather("decomposition", np.array([len(mine)], dtype=np.int64))
+    if counts.min() == 0:
+        raise ParameterError(f"{what}: the domains of {len(pos)} particles on {comm.size} ranks leave rank "
+                             f"{int(np.argmin(counts))} empty (top cells hold too many); use fewer ranks")
+    return mine

@@ -17,6 +17,9 @@ and runs :class:`~codes.parallel.DistributedSPH` on it; every rank also runs the
 * the limiter marked particles from other ranks' targets; the halo bytes and messages are
   booked under "sph halos"; without ghosts (a halo of no targets) the density differs (the
   check can fail);
+* **fast** (FAST and Ind with self-gravity, DistributedTreeGravity at theta -> 0 with the float64
+  kernel): the Evrard collapse to t = 0.125 on the ranks matches one rank (state to
+  ``sph_mpi.run_rel``, the same hydro levels and gravity steps, the total energy);
 * a rank with too few particles is refused on every rank with the rank named.
 
 Prints one JSON line per rank and "ALL OK".
@@ -29,9 +32,11 @@ from pathlib import Path
 import numpy as np
 
 from codes.errors import ParticleError
+from bridge.fast import FAST
+from codes.gravity import TreeGravity
 from codes.hydro import SPH
 from codes.ic import evrard, lattice
-from codes.parallel import Decomposition, DistributedSPH, world
+from codes.parallel import Decomposition, DistributedSPH, DistributedTreeGravity, world
 from codes.parallel import sph as sph_mod
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -154,6 +159,35 @@ def blast_check(comm):
             "halo": dict(runs["dist"].halo_counters), "traffic": traffic}
 
 
+def fast_check(comm):
+    """FAST and Ind with self-gravity (DistributedTreeGravity at theta -> 0, float64 kernel: the direct sum
+    up to summation order) over DistributedSPH: the Evrard collapse on the ranks matches one rank."""
+    p = evrard(600, u=0.05)
+    mine = domain(comm, p.raw("position"))
+    out = {}
+    for integrator in ("fast", "ind"):
+        runs = []
+        for grav, hydro, sel, extra in ((TreeGravity, SPH, slice(None), {}),
+                                        (DistributedTreeGravity, DistributedSPH, mine, {"comm": comm})):
+            gas = hydro(cfl=0.3, **extra)
+            gas.particles.add_particles(p[sel])
+            system = FAST(grav(epsilon=0.02, theta=1e-6, kernel="double", **extra), [gas], dt_max=1 / 16,
+                          step_factor=0.1, integrator=integrator)
+            system.evolve(0.125)
+            runs.append((system, gas))
+        (s_sys, s_gas), (d_sys, d_gas) = runs
+        r = compare(comm, state(d_gas), state(s_gas), integrator)
+        for k in ("x", "v", "u", "rho_pub"):
+            assert r[k] < RUN_REL, f"{integrator} with gravity on {comm.size} ranks: {k} differs by {r[k]}"
+        assert r["levels_equal"], f"{integrator} with gravity: hydro levels differ from one rank"
+        assert d_sys.counters.gravity_steps == s_sys.counters.gravity_steps, f"{integrator}: gravity steps differ"
+        dE = abs(d_sys.energy()["total"] / s_sys.energy()["total"] - 1)
+        assert dE < RUN_REL, f"{integrator}: total energy differs from one rank by {dE}"
+        out[integrator] = {"run": r, "energy": float(dE), "gravity_steps": d_sys.counters.gravity_steps,
+                           "hydro_steps": d_gas.counters.steps}
+    return out
+
+
 def refusal_check(comm):
     """A rank whose domain has too few particles (here: none) is refused on every rank, naming the rank."""
     p = evrard(400, sampling="random", seed=4)
@@ -169,7 +203,7 @@ def refusal_check(comm):
 
 def main():
     comm = world()
-    out = {"rank": comm.rank, "evrard": evrard_check(comm), "blast": blast_check(comm)}
+    out = {"rank": comm.rank, "evrard": evrard_check(comm), "blast": blast_check(comm), "fast": fast_check(comm)}
     if comm.size > 1:
         out["refusal"] = refusal_check(comm)
     rep = comm.report()
