@@ -141,12 +141,16 @@ class SupernovaFeedback:
         choice only if it is the winner (an index into the candidate list would
         shift with every change of the set, so runs that differ by round-off
         would heat different particles)."""
-        r = self._draw()[1]
         cand = np.flatnonzero(rho > self.density_threshold)
         if cand.size == 0:
             return int(np.argmax(rho))
-        salt = np.uint64(int(r * 2.0**53))
-        return int(cand[np.argmax(_mix64(cand.astype(np.uint64) ^ salt))])
+        return int(cand[np.argmax(self.keys(cand))])
+
+    def keys(self, index: np.ndarray) -> np.ndarray:
+        """The next event's key hash(index, event draw) of candidates ``index`` (the largest wins; a distributed
+        code compares them over ranks, codes/parallel/sph.py)."""
+        salt = np.uint64(int(self._draw()[1] * 2.0**53))
+        return _mix64(np.asarray(index).astype(np.uint64) ^ salt)
 
     def share(self, c: int, position, mass, h, box, kernel_name: str):
         """(indices, du) that carry the event's energy for chosen particle ``c``."""

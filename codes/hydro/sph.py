@@ -457,7 +457,7 @@ class SPH(BlockStepHydro):
             for _ in range(self.parameters.prompt_response_rings):
                 group = np.union1d(group, self._kernel_neighbours(group))
             late = group[self._t0[group] != self._T]
-            if late.size:
+            if late.size or self._comm is not None:  # distributed: every rank takes part
                 self._advance(self._T, late)
             self._u0[idx] += du
             self._advance(self._T, group)  # dt = 0: new forces and steps with the new u
@@ -481,11 +481,9 @@ class SPH(BlockStepHydro):
         self._publish()  # densities and positions of everybody at t_now
         pr = self.particles
         while self._event_tick() <= self._T:
-            c = fb.choose(pr.raw("rho"))
-            idx, du = fb.share(c, pr.raw("position"), self._mass, pr.raw("h"), self.parameters.box,
-                               self.parameters.kernel)
+            c, pid, idx, du = self._feedback_event(fb)
             self._inject(idx, du)  # publishes the new state
-            fb.record(t_now, c, int(pr.raw("id")[c]))
+            fb.record(t_now, c, pid)
 
     # ------------------------------------------------------------------ evolve
     def adopt_timeline(self, origin: float, dt_max: float, max_level: int) -> None:
@@ -568,6 +566,14 @@ class SPH(BlockStepHydro):
     def _next_step_end(self) -> int:
         """The tick of the next step end (DistributedSPH: the earliest over every rank)."""
         return int(self._t1.min())
+
+    def _feedback_event(self, fb):
+        """(chosen particle, its id, the particles heated, their du) of the next feedback event
+        (DistributedSPH: chosen over every rank, heated on its owner)."""
+        pr = self.particles
+        c = fb.choose(pr.raw("rho"))
+        idx, du = fb.share(c, pr.raw("position"), self._mass, pr.raw("h"), self.parameters.box, self.parameters.kernel)
+        return c, int(pr.raw("id")[c]), idx, du
 
     def _owned_wakeups(self, maxlev: np.ndarray) -> np.ndarray:
         """The limiter's marks per tree slot of this code's particles (DistributedSPH: ghost slots' marks

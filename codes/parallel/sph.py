@@ -25,10 +25,15 @@ after every local particle is predicted (the serial phase 1):
    owner wakes a particle a remote target needs woken;
 6. the next step end is one Allreduce MIN of integer ticks (phase "reductions").
 
+Energy injection (``inject_energy``, collective: every rank calls it with its own
+particles, possibly none) takes the prompt response's kernel neighbours across ranks
+(a halo of the heated particles, their marks returned to the owners), and every rank
+takes part in its block steps; ``feedback`` chooses each event's particle over every
+rank as the one-rank code chooses among all particles in id order (one Allgather)
+and heats it on its owner (``n_heated = 1``; a share over a kernel is refused).
+
 Results are the serial code's up to summation order (tests/parallel/mpi_sph_checks.py).
-Not available across ranks (refused with the reason): ``inject_energy`` (the prompt
-response's kernel neighbours) and ``feedback``. With one rank every call is the
-serial code's, bit for bit.
+With one rank every call is the serial code's, bit for bit.
 """
 
 from __future__ import annotations
@@ -72,11 +77,11 @@ class DistributedSPH(SPH):
     # ------------------------------------------------------------------ refusals and the collective tick
     def _commit(self):
         if self._comm is not None:
-            p = self.parameters
-            if p.feedback is not None:
-                raise ParameterError(f"{self.name}: parameters.feedback is not available across ranks (energy "
-                                     "injection needs the prompt response's kernel neighbours on other ranks, not "
-                                     "built); run it on one rank")
+            fb = self.parameters.feedback
+            if fb is not None and fb.n_heated != 1:
+                raise ParameterError(f"{self.name}: parameters.feedback with n_heated = {fb.n_heated!r} is not "
+                                     "available across ranks (sharing an event over a kernel on other ranks is not "
+                                     "built); use n_heated = 1 or run on one rank")
             counts = self.comm.allgather("reductions", np.array([len(self.particles)], dtype=np.int64))
             few = np.flatnonzero(counts <= self._n_ngb)
             if few.size:
@@ -85,13 +90,20 @@ class DistributedSPH(SPH):
                     f"{self.name}: rank {r} of {self.comm.size} has {int(counts[r])} gas particles, not more than "
                     f"n_neighbours = {self._n_ngb}; every rank needs a domain of more particles than that (an empty "
                     "domain included): run on fewer ranks or with more particles")
+            if fb is not None:
+                self._global_index = self._index_by_id(int(counts.sum()))
         super()._commit()
 
-    def inject_energy(self, indices, du) -> None:
-        if self._comm is not None:
-            raise ParameterError(f"{self.name}.inject_energy is not available across ranks (the prompt response "
-                                 "needs kernel neighbours on other ranks, not built); run it on one rank")
-        super().inject_energy(indices, du)
+    def _index_by_id(self, total: int) -> np.ndarray:
+        """Each particle's index in the one-rank set of every rank's particles in id order: id - smallest id
+        (feedback's choice hashes it, codes/hydro/feedback.py); the ids must be contiguous."""
+        ids = self.particles.raw("id").astype(np.int64)
+        lo = int(self.comm.allreduce("reductions", np.array([ids.min()]), "min")[0])
+        hi = int(self.comm.allreduce("reductions", np.array([ids.max()]), "max")[0])
+        if hi - lo + 1 != total:
+            raise ParticleError(f"{self.name}: feedback across ranks needs the gas ids to be {total} contiguous "
+                                f"numbers (one per particle on all ranks), they span {lo}..{hi}; renumber the ids")
+        return ids - lo
 
     def _next_step_end(self) -> int:
         if self._comm is None:
@@ -163,12 +175,58 @@ class DistributedSPH(SPH):
         self.halo_counters["remote_marks"] += int(np.count_nonzero(back >= 0))
         return np.maximum(maxlev[:n], np.where(np.isfinite(back), back, -1).astype(np.int64))
 
+    def _restore_local(self):
+        """The local tree and buffers back in place of the forest (their rows: the forest's local rows)."""
+        if self._local is None:
+            return
+        n = len(self._order)
+        for a in _BUFFERS:
+            self._local[a][...] = getattr(self, a)[:n]
+        for a, v in self._local.items():
+            setattr(self, a, v)
+        self._local = None
+
     def _commit_step(self, st, T_now):
-        if self._local is not None:  # the local tree and buffers back (their rows: the step's values)
-            n = len(self._order)
-            for a in _BUFFERS:
-                self._local[a][...] = getattr(self, a)[:n]
-            for a, v in self._local.items():
-                setattr(self, a, v)
-            self._local = None
+        self._restore_local()
         super()._commit_step(st, T_now)
+
+    def _kernel_neighbours(self, idx):
+        """This rank's particles inside the kernels of every rank's ``idx`` (collective; the prompt response)."""
+        if self._comm is None:
+            return super()._kernel_neighbours(idx)
+        self._predict(self._origin + self._T * self._tick)
+        self._refresh_bounds()
+        self._local = {a: getattr(self, a) for a in _BUFFERS + _TREE}
+        slots = np.ascontiguousarray(self._slot[idx])
+        self._halo = build_halo(self.comm, self._local["_pos_s"], self._local["_H_s"], slots,
+                                box=self.parameters.box)
+        self._forest(self._halo)
+        mark = np.full(len(self._H_s), -1, dtype=np.int64)
+        self._scatter(slots, np.zeros(len(idx), dtype=np.int64), mark, 1)
+        mark = self._owned_wakeups(mark)
+        self._restore_local()
+        return self._order[np.flatnonzero(mark >= 0)]
+
+    def _feedback_event(self, fb):
+        """The next event's particle chosen over every rank as the one-rank code chooses it among all particles
+        in id order (the largest key of a candidate, else the first of the densest); heated on its owner."""
+        if self._comm is None:
+            return super()._feedback_event(fb)
+        rho, g = self.particles.raw("rho"), self._global_index
+        cand = np.flatnonzero(rho > fb.density_threshold)
+        if cand.size:
+            keys = fb.keys(g[cand])
+            i = int(cand[np.argmax(keys)])
+            key = keys.max()
+        else:  # the densest: a positive float64's bits order as the number does
+            i = int(np.argmax(rho))
+            key = np.array([rho[i]]).view(np.uint64)[0]
+        # per rank, compared in this order: has a candidate, the key (or density), the smaller index
+        mine = np.array([cand.size > 0, key, np.uint64(2**62) - np.uint64(g[i]), self.particles.raw("id")[i]],
+                        dtype=np.uint64)
+        best = self.comm.allgather("reductions", mine).reshape(self.comm.size, 4)
+        win = max(range(self.comm.size), key=lambda r: tuple(int(v) for v in best[r, :3]))
+        c, pid = 2**62 - int(best[win, 2]), int(best[win, 3])
+        if win != self.comm.rank:
+            return c, pid, np.zeros(0, dtype=np.int64), np.zeros(0)
+        return c, pid, np.array([i], dtype=np.int64), np.array([fb.energy_per_event / self._mass[i]])

@@ -20,6 +20,9 @@ and runs :class:`~codes.parallel.DistributedSPH` on it; every rank also runs the
 * **fast** (FAST and Ind with self-gravity, DistributedTreeGravity at theta -> 0 with the float64
   kernel): the Evrard collapse to t = 0.125 on the ranks matches one rank (state to
   ``sph_mpi.run_rel``, the same hydro levels and gravity steps, the total energy);
+* **injection** (cold periodic lattice): energy injected mid-step into a kernel (inject_energy: the
+  prompt response's kernel neighbours and steps across ranks) and Poisson-timed feedback into single
+  dense particles (the choice over ranks): the same events, state and levels as one rank;
 * a rank with too few particles is refused on every rank with the rank named.
 
 Prints one JSON line per rank and "ALL OK".
@@ -34,7 +37,7 @@ import numpy as np
 from codes.errors import ParticleError
 from bridge.fast import FAST
 from codes.gravity import TreeGravity
-from codes.hydro import SPH
+from codes.hydro import SPH, SupernovaFeedback
 from codes.ic import evrard, lattice
 from codes.parallel import Decomposition, DistributedSPH, DistributedTreeGravity, world
 from codes.parallel import sph as sph_mod
@@ -188,6 +191,57 @@ def fast_check(comm):
     return out
 
 
+def injection_check(comm):
+    """Energy put mid-step into a kernel of cold gas (inject_energy, collective) and Poisson-timed feedback
+    into single dense particles: the prompt response and the limiter across ranks give the one-rank run."""
+    p = lattice((12, 12, 12), 1.0 / 12, u=1e-4)
+    p.raw("id")[...] = np.arange(len(p))  # contiguous ids: feedback across ranks hashes id - smallest id
+    mine = domain(comm, p.raw("position"))
+    params = dict(timestep=0.01, box=(1.0, 1.0, 1.0))
+    out = {}
+    # one injection mid-step (tests/hydro/test_limiter.py's blast): the heated kernel's ids from the serial run
+    codes = []
+    for cls, sel, extra in ((SPH, slice(None), {}), (DistributedSPH, mine, {"comm": comm})):
+        code = cls(**params, **extra)
+        code.particles.add_particles(p[sel])
+        code.evolve_model(0.005)
+        codes.append(code)
+    ser, dist = codes
+    x = ser.particles.raw("position")
+    c = int(np.argmin(np.linalg.norm(x - 0.5, axis=1)))
+    heat = {int(i): 1e3 for i in ser.particles.raw("id")[np.linalg.norm(x - x[c], axis=1) < 2 * ser.particles.raw("h")[c]]}
+    for code in codes:
+        ids = code.particles.raw("id")
+        idx = np.flatnonzero(np.isin(ids, list(heat)))
+        code.inject_energy(idx, np.full(len(idx), 1e3))
+        code.evolve_model(0.02)
+    r = compare(comm, state(dist), state(ser), "injection")
+    for k in ("x", "v", "u", "rho_pub"):
+        assert r[k] < RUN_REL, f"injection on {comm.size} ranks: {k} differs from one rank by {r[k]}"
+    assert r["levels_equal"], "injection: levels or step ends differ from one rank"
+    out["inject"] = r
+    # feedback: events into single particles denser than the mean, applied at step ends
+    codes = []
+    for cls, sel, extra in ((SPH, slice(None), {}), (DistributedSPH, mine, {"comm": comm})):
+        fb = SupernovaFeedback(400.0, 1e-3, 0.999, seed=7)
+        code = cls(**params, feedback=fb, **extra)
+        code.particles.add_particles(p[sel])
+        code.evolve_model(0.02)
+        codes.append(code)
+    ser, dist = codes
+    ev_s, ev_d = ser.parameters.feedback.events, dist.parameters.feedback.events
+    assert len(ev_s) >= 3, f"only {len(ev_s)} feedback events: the check needs several"
+    assert np.array_equal(ev_s, ev_d), "feedback events (times, ticks, particles) differ from one rank"
+    r = compare(comm, state(dist), state(ser), "feedback")
+    for k in ("x", "v", "u", "rho_pub"):
+        assert r[k] < RUN_REL, f"feedback on {comm.size} ranks: {k} differs from one rank by {r[k]}"
+    assert r["levels_equal"], "feedback: levels or step ends differ from one rank"
+    inj = comm.allreduce("check", np.array([dist.injected_energy]))[0]
+    assert abs(inj / ser.injected_energy - 1) < RUN_REL, "the injected energy ledger differs from one rank"
+    out["feedback"] = {"run": r, "events": len(ev_s)}
+    return out
+
+
 def refusal_check(comm):
     """A rank whose domain has too few particles (here: none) is refused on every rank, naming the rank."""
     p = evrard(400, sampling="random", seed=4)
@@ -203,7 +257,7 @@ def refusal_check(comm):
 
 def main():
     comm = world()
-    out = {"rank": comm.rank, "evrard": evrard_check(comm), "blast": blast_check(comm), "fast": fast_check(comm)}
+    out = {"rank": comm.rank, "evrard": evrard_check(comm), "blast": blast_check(comm), "fast": fast_check(comm), "injection": injection_check(comm)}
     if comm.size > 1:
         out["refusal"] = refusal_check(comm)
     rep = comm.report()
