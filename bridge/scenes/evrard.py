@@ -8,7 +8,7 @@ the tree (self-gravity of the gas); nothing else is built. Each run reports
 the energy error against time and the paper's Tables 1 (wall time) and 2
 (steps and particle-steps).
 
-Under ``mpiexec -n N`` (``evrard`` only) every rank builds the same sphere, keeps
+Under ``mpiexec -n N`` (``evrard``; ``explosion`` is refused there) every rank builds the same sphere, keeps
 its Morton domain and runs FAST with :class:`codes.parallel.DistributedSPH` and
 :class:`codes.parallel.DistributedTreeGravity` on it; the result adds the
 communication per phase (docs/parallel.md). With one rank it is the serial code.
@@ -53,8 +53,9 @@ def build(name: str = "evrard", n: int = 5000, integrator: str = "fast", cfl: fl
         gravity = TreeGravity(epsilon=eps, theta=theta)
     else:  # under mpiexec: every rank builds the same sphere and keeps its Morton domain (docs/parallel.md)
         if name == "explosion":
-            raise ParameterError("explosion under mpiexec: its heat injection needs the prompt response across "
-                                 "ranks, not built (issue 13); run it on one rank")
+            raise ParameterError("explosion under mpiexec: its set-up heats the kernel of the densest particle, "
+                                 "whose neighbours lie on several ranks (not built in the scene, issue 13); run it "
+                                 "on one rank")
         gas = DistributedSPH(cfl=cfl, comm=comm, **(sph or {}))
         gas.particles.add_particles(ic[whole_set_domain(comm, ic.raw("position"), name)])
         gravity = DistributedTreeGravity(epsilon=eps, theta=theta, comm=comm)

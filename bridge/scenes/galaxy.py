@@ -37,13 +37,14 @@ from codes.hydro import SPH
 from codes.hydro.cooling import Cooling
 from codes.hydro.feedback import SupernovaFeedback
 from codes.ic.galaxy import DEFAULT_CONVERTER, galaxy
+from codes.parallel import DistributedSPH, DistributedTreeGravity, whole_set_domain, world
 
 from ..fast import FAST
 from ..runner import drive
 from .output import write_output
 from .progress import fast_progress
 from .registry import Parameter, Scene, declared, output_times, register
-from .tables import tables
+from .tables import communication, tables
 
 __all__ = ["UNITS", "DEFAULTS", "SCENE", "build", "run", "phases", "components"]
 
@@ -70,8 +71,11 @@ def components(n: int) -> tuple[int, int, int]:
 
 def build(n: int = DEFAULTS["n"], integrator: str = "fast", cfl: float = 0.3, step_factor: float = 0.1,
           theta: float = 0.5, eps: float = 0.1, dt_max: float = 0.25, sn_rate=DEFAULTS["sn_rate"],
-          seed: int = 0, max_ratio_level: int = 10):
-    """The scene's codes: gas (SPH + cooling + feedback), halo and stars (collisionless), tree, FAST."""
+          seed: int = 0, max_ratio_level: int = 10, comm=None):
+    """The scene's codes: gas (SPH + cooling + feedback), halo and stars (collisionless), tree, FAST.
+
+    ``comm``: the communicator (codes.parallel; default the launcher's): with more than one rank each keeps
+    its Morton domain of the galaxy and runs DistributedSPH and DistributedTreeGravity."""
     if not (checks.is_integer(n) and n >= 3):
         raise ParameterError(f"galaxy scene: n = {n!r}; give the number of gas particles, an integer >= 3 "
                              "(the scene adds 4n/3 dark-matter and n/3 star particles)")
@@ -89,22 +93,44 @@ def build(n: int = DEFAULTS["n"], integrator: str = "fast", cfl: float = 0.3, st
     feedback = SupernovaFeedback(sn_rate, e_event, threshold, seed=seed + 1, converter=UNITS)
     # cold gas collapses into clumps of many kernel masses (no star formation here): a diffuse
     # particle next to one may hold thousands of particles in its kernel for a step
-    gas = SPH(UNITS, cfl=cfl, cooling=cooling, feedback=feedback, max_neighbours=1 << 15)
-    gas.particles.add_particles(g.gas)
+    comm = world() if comm is None else comm
+    sets = (g.gas, g.halo, g.stars)
+    if comm.size > 1:  # every rank built the same galaxy: each keeps its Morton domain of all its particles
+        first = 1  # ids as a fresh process numbers them (halo, stars, gas), the same on every rank
+        for p in (g.halo, g.stars, g.gas):
+            p.raw("id")[...] = np.arange(first, first + len(p))
+            first += len(p)
+        mine = whole_set_domain(comm, np.concatenate([p.raw("position") for p in sets]), "galaxy scene")
+        start = np.cumsum([0] + [len(p) for p in sets])
+        sets = tuple(p[mine[(mine >= a) & (mine < b)] - a] for p, a, b in zip(sets, start[:-1], start[1:],
+                                                                              strict=True))
+        gas = DistributedSPH(UNITS, comm=comm, cfl=cfl, cooling=cooling, feedback=feedback, max_neighbours=1 << 15)
+        gravity = DistributedTreeGravity(UNITS, epsilon=eps, theta=theta, comm=comm)
+    else:
+        gas = SPH(UNITS, cfl=cfl, cooling=cooling, feedback=feedback, max_neighbours=1 << 15)
+        gravity = TreeGravity(UNITS, epsilon=eps, theta=theta)
+    gas.particles.add_particles(sets[0])
     halo, stars = Collisionless(UNITS), Collisionless(UNITS)
-    halo.particles.add_particles(g.halo)
-    stars.particles.add_particles(g.stars)
-    gravity = TreeGravity(UNITS, epsilon=eps, theta=theta)
+    halo.particles.add_particles(sets[1])
+    stars.particles.add_particles(sets[2])
     system = FAST(gravity, [gas, halo, stars], dt_max=dt_max, step_factor=step_factor, integrator=integrator,
                   max_ratio_level=max_ratio_level, max_level=40)
     return system, gas, gravity
 
 
 def phases(gas) -> dict:
-    """Hot (T > 1e7 K) and cold (T < 1e4 K) gas mass fractions, the temperature range, the hydro level span."""
+    """Hot (T > 1e7 K) and cold (T < 1e4 K) gas mass fractions, the temperature range, the hydro level span
+    (of every rank's gas under mpiexec: collective)."""
     T = gas.parameters.cooling.temperature(gas.particles.raw("u"))
     m = gas.masses
     k = gas.levels
+    if isinstance(gas, DistributedSPH) and gas.comm.size > 1:
+        c = gas.comm
+        hot, cold, total = c.allreduce("check", np.array([m[T > 1e7].sum(), m[T < 1e4].sum(), m.sum()]))
+        T_min, k_min = c.allreduce("check", np.array([T.min(), k.min()]), "min")
+        T_max, k_max = c.allreduce("check", np.array([T.max(), k.max()]), "max")
+        return {"hot": float(hot / total), "cold": float(cold / total), "T_min": float(T_min),
+                "T_max": float(T_max), "level_span": int(k_max - k_min)}
     return {"hot": float(m[T > 1e7].sum() / m.sum()), "cold": float(m[T < 1e4].sum() / m.sum()),
             "T_min": float(T.min()), "T_max": float(T.max()), "level_span": int(k.max() - k.min())}
 
@@ -123,6 +149,15 @@ def run(n: int | None = None, t_end: float | None = None, outputs: int = 8, inte
     n = DEFAULTS["n"] if n is None else n
     t_end = DEFAULTS["t_end"] if t_end is None else t_end
     system, gas, gravity = build(n, integrator, **kw)
+    comm = gravity.comm if isinstance(gravity, DistributedTreeGravity) and gravity.comm.size > 1 else None
+    if comm is not None:
+        asked = checkpoint is not None and (checkpoint.final or checkpoint.every or checkpoint.restart)
+        if asked or snapshots is not None or keep_state:
+            raise ParameterError("galaxy under mpiexec: checkpoints, snapshots and the kept state are one file "
+                                 "per rank, not built yet (issue 13); run without --checkpoint/--snapshots")
+        checkpoint = None
+        if comm.rank != 0:
+            progress = lambda *a: None  # noqa: E731  (rank 0 shows it)
     times = output_times(t_end, outputs)
     args = dict(n=n, t_end=t_end, outputs=outputs, integrator=integrator, **kw)
     parts = {0: gas.particles, 1: system.systems[1].particles, 4: system.systems[2].particles}
@@ -156,6 +191,15 @@ def run(n: int | None = None, t_end: float | None = None, outputs: int = 8, inte
                    "hydro steps": hc.steps, "N_int,hydro": hc.particle_steps, "tree builds": tc.builds,
                    "widest level span (outputs)": span},
     }
+    if comm is not None:  # sizes and work summed over ranks, seconds the largest rank's, the communication
+        work = comm.allreduce("check", np.array([*sizes, c.gravity_particle_steps, hc.particle_steps, tc.builds],
+                                                dtype=np.int64))
+        secs = comm.allreduce("check", np.array(list(out["table1"].values())), op="max")
+        out["table1"] = dict(zip(out["table1"], (float(v) for v in secs), strict=True))
+        out["table2"].update({"N_int,grav": int(work[3]), "N_int,hydro": int(work[4]), "tree builds": int(work[5])})
+        out["what"] = (f"gas {int(work[0])}, dark matter {int(work[1])}, stars {int(work[2])} particles on "
+                       f"{comm.size} ranks; {len(gas.parameters.feedback.events)} injections")
+        out.update(ranks=comm.size, communication=communication(comm))
     if keep_state:
         out["state"] = {"position": gas.positions.copy(),
                         "all_positions": np.concatenate([s.positions for s in system.systems])}

@@ -457,7 +457,7 @@ class SPH(BlockStepHydro):
             for _ in range(self.parameters.prompt_response_rings):
                 group = np.union1d(group, self._kernel_neighbours(group))
             late = group[self._t0[group] != self._T]
-            if late.size or self._comm is not None:  # distributed: every rank takes part
+            if self._anywhere(late.size):
                 self._advance(self._T, late)
             self._u0[idx] += du
             self._advance(self._T, group)  # dt = 0: new forces and steps with the new u
@@ -566,6 +566,10 @@ class SPH(BlockStepHydro):
     def _next_step_end(self) -> int:
         """The tick of the next step end (DistributedSPH: the earliest over every rank)."""
         return int(self._t1.min())
+
+    def _anywhere(self, count: int) -> bool:
+        """count > 0 here (DistributedSPH: on some rank; then every rank takes part in what follows)."""
+        return count > 0
 
     def _feedback_event(self, fb):
         """(chosen particle, its id, the particles heated, their du) of the next feedback event

@@ -91,19 +91,23 @@ class DistributedSPH(SPH):
                     f"n_neighbours = {self._n_ngb}; every rank needs a domain of more particles than that (an empty "
                     "domain included): run on fewer ranks or with more particles")
             if fb is not None:
-                self._global_index = self._index_by_id(int(counts.sum()))
+                self._global_index = self._index_by_id()
         super()._commit()
 
-    def _index_by_id(self, total: int) -> np.ndarray:
-        """Each particle's index in the one-rank set of every rank's particles in id order: id - smallest id
-        (feedback's choice hashes it, codes/hydro/feedback.py); the ids must be contiguous."""
-        ids = self.particles.raw("id").astype(np.int64)
-        lo = int(self.comm.allreduce("reductions", np.array([ids.min()]), "min")[0])
-        hi = int(self.comm.allreduce("reductions", np.array([ids.max()]), "max")[0])
-        if hi - lo + 1 != total:
-            raise ParticleError(f"{self.name}: feedback across ranks needs the gas ids to be {total} contiguous "
-                                f"numbers (one per particle on all ranks), they span {lo}..{hi}; renumber the ids")
-        return ids - lo
+    def _index_by_id(self) -> np.ndarray:
+        """Each particle's index in the one-rank set of every rank's particles in id order (feedback's choice
+        hashes it, codes/hydro/feedback.py): one Allgatherv of the ids, once per start."""
+        ids = np.ascontiguousarray(self.particles.raw("id"), dtype=np.int64)
+        every = np.sort(self.comm.allgatherv("decomposition", ids)[0])
+        if np.any(every[1:] == every[:-1]):
+            raise ParticleError(f"{self.name}: two gas particles on the ranks share an id; feedback across ranks "
+                                "needs unique ids (they order the one-rank set it chooses from)")
+        return np.searchsorted(every, ids)
+
+    def _anywhere(self, count: int) -> bool:
+        if self._comm is None:
+            return super()._anywhere(count)
+        return bool(self.comm.allreduce("reductions", np.array([count], dtype=np.int64), "max")[0] > 0)
 
     def _next_step_end(self) -> int:
         if self._comm is None:

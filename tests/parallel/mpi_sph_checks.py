@@ -23,6 +23,8 @@ and runs :class:`~codes.parallel.DistributedSPH` on it; every rank also runs the
 * **injection** (cold periodic lattice): energy injected mid-step into a kernel (inject_energy: the
   prompt response's kernel neighbours and steps across ranks) and Poisson-timed feedback into single
   dense particles (the choice over ranks): the same events, state and levels as one rank;
+* **galaxy** (the galaxy scene: gas with cooling and feedback, dark-matter halo, stars; FAST and Ind,
+  theta -> 0 with the float64 kernel) to t = 0.75: the same injections, gas state, steps and energy budget;
 * a rank with too few particles is refused on every rank with the rank named.
 
 Prints one JSON line per rank and "ALL OK".
@@ -36,10 +38,11 @@ import numpy as np
 
 from codes.errors import ParticleError
 from bridge.fast import FAST
+from bridge.scenes import galaxy
 from codes.gravity import TreeGravity
 from codes.hydro import SPH, SupernovaFeedback
 from codes.ic import evrard, lattice
-from codes.parallel import Decomposition, DistributedSPH, DistributedTreeGravity, world
+from codes.parallel import Comm, Decomposition, DistributedSPH, DistributedTreeGravity, world
 from codes.parallel import sph as sph_mod
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -242,6 +245,39 @@ def injection_check(comm):
     return out
 
 
+def galaxy_check(comm):
+    """The galaxy scene (bridge/scenes/galaxy.py: gas with cooling and feedback, halo and stars) on the ranks
+    against one rank, gravity at theta -> 0 with the float64 kernel: the same injections, state and steps."""
+    out = {}
+    for integrator in ("fast", "ind"):
+        runs = []
+        for c in (Comm(None), comm):
+            system, gas, gravity = galaxy.build(n=450, integrator=integrator, theta=1e-6, comm=c)
+            gravity.parameters.kernel = "double"
+            system.evolve(0.75)
+            runs.append((system, gas))
+        (s_sys, s_gas), (d_sys, d_gas) = runs
+        ev_s, ev_d = s_gas.parameters.feedback.events, d_gas.parameters.feedback.events
+        same = all(np.array_equal(ev_s[f], ev_d[f]) for f in ("time", "t_applied", "index", "energy"))  # ids: the
+        assert len(ev_s) >= 5 and same, f"{integrator}: galaxy injections differ from one rank"  # IC's numbering
+        # each build numbers its particles anew (the serial one from the process's counter): compare by the
+        # index in the IC's gas set, id - smallest gas id
+        ser, dist = state(s_gas), state(d_gas)
+        ser["id"] = ser["id"] - ser["id"].min()
+        dist["id"] = dist["id"] - comm.allreduce("check", np.array([dist["id"].min()]), "min")[0]
+        r = compare(comm, dist, ser, "galaxy " + integrator)
+        for k in ("x", "v", "u", "rho_pub"):
+            assert r[k] < RUN_REL, f"galaxy {integrator} on {comm.size} ranks: {k} differs from one rank by {r[k]}"
+        assert r["levels_equal"], f"galaxy {integrator}: hydro levels differ from one rank"
+        steps = [(s.counters.gravity_steps, g.counters.steps) for s, g in runs]
+        assert steps[0] == steps[1], f"galaxy {integrator}: (gravity, hydro) steps {steps[1]}, one rank {steps[0]}"
+        e = [s.energy() for s, _ in runs]
+        dE = abs(e[1]["budget"] / e[0]["budget"] - 1)
+        assert dE < RUN_REL, f"galaxy {integrator}: energy budget differs from one rank by {dE}"
+        out[integrator] = {"run": r, "events": len(ev_s), "steps": steps[1], "energy": float(dE)}
+    return out
+
+
 def refusal_check(comm):
     """A rank whose domain has too few particles (here: none) is refused on every rank, naming the rank."""
     p = evrard(400, sampling="random", seed=4)
@@ -257,7 +293,10 @@ def refusal_check(comm):
 
 def main():
     comm = world()
-    out = {"rank": comm.rank, "evrard": evrard_check(comm), "blast": blast_check(comm), "fast": fast_check(comm), "injection": injection_check(comm)}
+    out = {"rank": comm.rank, "evrard": evrard_check(comm), "blast": blast_check(comm),
+           "injection": injection_check(comm)}
+    if comm.size > 1:  # with one rank both codes of these two are the serial ones (checked above bit for bit)
+        out.update(fast=fast_check(comm), galaxy=galaxy_check(comm))
     if comm.size > 1:
         out["refusal"] = refusal_check(comm)
     rep = comm.report()

@@ -4,8 +4,10 @@ The checks are in mpi_sph_checks.py: density, H, accelerations and du/dt equal t
 1e-12 (an Evrard sphere with a hot centre, first evaluation and block steps with inactive particles); a
 periodic blast run with the limiter active on the ranks matches one rank (same levels, step ends,
 steps); FAST and Ind with self-gravity on the ranks match one rank; a rank with too few particles is
-refused with the rank named; halo traffic is booked under "sph halos". The evrard scene runs under
-mpiexec (its --json has the "sph halos" phase); the explosion is refused there with the reason.
+refused with the rank named; halo traffic is booked under "sph halos"; energy injection and feedback
+across ranks give the one-rank run; the galaxy scene (cooling, feedback, halo, stars) on the ranks
+matches one rank. The evrard scene runs under mpiexec (its --json has the "sph halos" phase); the
+explosion is refused there with the reason.
 """
 
 import json
@@ -62,4 +64,4 @@ def test_the_explosion_is_refused_under_mpiexec_with_the_reason(tmp_path):
     res = subprocess.run([mpiexec(), "-n", "2", sys.executable, "-m", "mpi4py", "-m", "bridge", "run", "explosion",
                           "--n", "400", "--t-end", "0.1"], capture_output=True, text=True, timeout=300,
                          env=dict(os.environ, OMP_NUM_THREADS="1"), cwd=tmp_path)
-    assert res.returncode != 0 and "prompt response across ranks" in res.stderr, res.stdout + res.stderr
+    assert res.returncode != 0 and "densest particle" in res.stderr, res.stdout + res.stderr
