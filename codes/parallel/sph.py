@@ -63,10 +63,11 @@ class DistributedSPH(SPH):
     name = "sph-mpi"
 
     def __init__(self, converter=None, comm: Comm | None = None, margin: float = MARGIN, **parameters):
+        if not (isinstance(margin, (int, float, np.integer, np.floating)) and np.isfinite(margin) and margin >= 0):
+            raise ParameterError(f"{self.name}: margin = {margin!r} must be a finite number >= 0 (the halo's H "
+                                 "growth before a rebuild, e.g. 0.1)")
         super().__init__(converter, **parameters)
         self.comm = world() if comm is None else comm
-        if not (np.isfinite(margin) and margin >= 0):
-            raise ParameterError(f"{self.name}: margin = {margin!r} must be finite and >= 0 (the halo's H growth)")
         self.margin = float(margin)
         self._comm = self.comm if self.comm.size > 1 else None
         self._local = None  # the local buffers while the forest is in place

@@ -20,6 +20,8 @@ import pytest
 from helpers import mpiexec, mpirun
 
 from bridge.scenes import evrard
+from codes.errors import ParameterError
+from codes.parallel import DistributedSPH
 
 CHECKS = Path(__file__).with_name("mpi_sph_checks.py")
 
@@ -65,3 +67,9 @@ def test_the_explosion_is_refused_under_mpiexec_with_the_reason(tmp_path):
                           "--n", "400", "--t-end", "0.1"], capture_output=True, text=True, timeout=300,
                          env=dict(os.environ, OMP_NUM_THREADS="1"), cwd=tmp_path)
     assert res.returncode != 0 and "densest particle" in res.stderr, res.stdout + res.stderr
+
+
+@pytest.mark.parametrize("margin", [-0.1, float("nan"), "0.1"])
+def test_a_bad_halo_margin_is_refused_naming_it(margin):
+    with pytest.raises(ParameterError, match="margin"):
+        DistributedSPH(margin=margin)
