@@ -19,6 +19,9 @@ dominates the potential, so gravity stays smooth. That is where FAST pays:
 the gravity of the hot gas is evaluated on its gravity step, not on each of
 its hydro steps.
 
+Under ``mpiexec -n N`` every rank builds the same galaxy and keeps its Morton domain of all particles
+(DistributedSPH, DistributedTreeGravity; docs/parallel.md); the result adds the communication per phase.
+
 The run reports Tables 1 and 2 of the paper, the energy budget error
 (E - E0 - injected + radiated) / |E0| against time, the hot (> 1e7 K) and
 cold (< 1e4 K) gas fractions and the span of the hydro levels.
