@@ -125,27 +125,39 @@ class Comm:
         self._book(phase, rounds * (self.size - 1), (a.nbytes + (0 if known else 8)) * (self.size - 1), rounds, t0)
         return out if known else (out, counts)
 
-    def alltoallv(self, phase: str, values: np.ndarray, send_counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def alltoallv(self, phase: str, values: np.ndarray, send_counts: np.ndarray,
+                  recv_counts: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Send rows ``values[displ[r]:displ[r] + send_counts[r]]`` to rank r; rows received, in rank order, and
-        how many came from each rank. Counts travel first (one Alltoall), then the data."""
+        how many came from each rank. Counts travel first (one Alltoall) unless the caller has them
+        (``recv_counts``: the rows each rank sends here), then the data; rows of zero width (a count exchange)
+        move no data."""
         a = np.ascontiguousarray(values)
         send_counts = np.ascontiguousarray(send_counts, dtype=np.int64)
         if send_counts.shape != (self.size,) or send_counts.sum() != len(a):
             raise ValueError(f"alltoallv: send_counts must be {self.size} counts summing to {len(a)} rows")
+        known = recv_counts is not None
+        if known:
+            recv_counts = np.ascontiguousarray(recv_counts, dtype=np.int64)
+            if recv_counts.shape != (self.size,) or recv_counts[self.rank] != send_counts[self.rank]:
+                raise ValueError(f"alltoallv: recv_counts must be {self.size} counts, this rank's equal to what it "
+                                 "sends itself")
         t0 = _time.perf_counter()
         if self._c is None:
             return a.copy(), send_counts.copy()
-        recv_counts = np.empty(self.size, dtype=np.int64)
-        self._c.Alltoall(send_counts, recv_counts)
+        if not known:
+            recv_counts = np.empty(self.size, dtype=np.int64)
+            self._c.Alltoall(send_counts, recv_counts)
         width = int(np.prod(a.shape[1:], dtype=np.int64))
         out = np.empty((int(recv_counts.sum()),) + a.shape[1:], dtype=a.dtype)
-        s, r = send_counts * width, recv_counts * width
-        sd = np.concatenate([[0], np.cumsum(s)[:-1]])
-        rd = np.concatenate([[0], np.cumsum(r)[:-1]])
-        self._c.Alltoallv([a, (s, sd)], [out, (r, rd)])
-        peers = int(np.count_nonzero(np.delete(send_counts, self.rank)))
+        if width:
+            s, r = send_counts * width, recv_counts * width
+            sd = np.concatenate([[0], np.cumsum(s)[:-1]])
+            rd = np.concatenate([[0], np.cumsum(r)[:-1]])
+            self._c.Alltoallv([a, (s, sd)], [out, (r, rd)])
+        peers = int(np.count_nonzero(np.delete(send_counts, self.rank))) if width else 0
         sent = int(send_counts.sum() - send_counts[self.rank]) * width * a.itemsize
-        self._book(phase, (self.size - 1) + peers, 8 * (self.size - 1) + sent, 2, t0)
+        sizes = 0 if known else self.size - 1
+        self._book(phase, sizes + peers, 8 * sizes + sent, int(not known) + int(width > 0), t0)
         return out, recv_counts
 
     def shift(self, phase: str, values: np.ndarray, step: int = 1) -> np.ndarray:

@@ -16,7 +16,8 @@ are not needed) and complete (no needed ghost is missed), in open or periodic bo
 image per axis). ``margin`` grows every H by that fraction so the halo stays complete while
 H changes within it (the density iteration); :meth:`Halo.covers` says when it no longer does.
 
-Exchanges: one Allgatherv of the boxes, then one Alltoallv of the ghosts' rows
+Exchanges: one Allgatherv of the boxes and one Alltoall of the ghost counts, then one Alltoallv of the
+ghosts' rows (the counts known: no sizes first)
 (:meth:`Halo.gather`, the owners' fields to the ghosts, repeated for each field set a step
 needs) and one back (:meth:`Halo.return_to_owners`, ghost results such as the limiter's levels
 reduced onto the owners). A step where no rank has a target moves no ghost bytes.
@@ -77,7 +78,7 @@ class Halo:
         names = list(fields)
         cols = [np.asarray(fields[k], dtype=np.float64).reshape(len(fields[k]), -1) for k in names]
         packed = np.concatenate(cols, axis=1)[self._order] if cols else np.zeros((0, 0))
-        got, _ = self.comm.alltoallv(phase, packed, self._counts)
+        got, _ = self.comm.alltoallv(phase, packed, self._counts, self.recv_counts)
         out, c0 = {}, 0
         for k, col in zip(names, cols):
             w = col.shape[1]
@@ -93,7 +94,7 @@ class Halo:
         ufunc = {"sum": np.add, "max": np.maximum, "min": np.minimum}[op]
         fill = {"sum": 0.0, "max": -np.inf, "min": np.inf}[op]
         v = np.asarray(values, dtype=np.float64)
-        back, _ = self.comm.alltoallv(phase, v, self.recv_counts)
+        back, _ = self.comm.alltoallv(phase, v, self.recv_counts, self._counts)
         out = np.full((n_local,) + v.shape[1:], fill)
         ufunc.at(out, self._order, back)
         return out

@@ -83,7 +83,8 @@ def compare(comm, dist, ser, what):
         out[k] = float(np.max(np.abs(dist[k] - s[k])) / (np.max(np.abs(ser[k])) or 1.0))
     out["levels_equal"] = bool(np.array_equal(dist["level"], s["level"]) and np.array_equal(dist["t1"], s["t1"]))
     if comm.size == 1:  # DistributedSPH on one rank is the serial code
-        assert all(v == 0 for v in out.values() if not isinstance(v, bool)), f"{what}: one rank is not bitwise serial: {out}"
+        bits = all(v == 0 for v in out.values() if not isinstance(v, bool))
+        assert bits, f"{what}: one rank is not bitwise serial: {out}"
     return {k: (comm.allreduce("check", np.array([float(v)]), "max")[0] if not isinstance(v, bool) else
                 bool(comm.allreduce("check", np.array([int(v)]), "min")[0])) for k, v in out.items()}
 
@@ -138,7 +139,8 @@ def blast_check(comm):
     params = dict(timestep=1.0, box=(1.0, 1.0, 1.0))
     t_end = 0.05
     runs = {}
-    for name, cls, sel, extra in (("serial", SPH, slice(None), {}), ("no limiter", SPH, slice(None), {"limiter": False}),
+    for name, cls, sel, extra in (("serial", SPH, slice(None), {}),
+                                  ("no limiter", SPH, slice(None), {"limiter": False}),
                                   ("dist", DistributedSPH, mine, {"comm": comm})):
         code = cls(**params, **extra)
         code.particles.add_particles(p[sel])
@@ -157,10 +159,14 @@ def blast_check(comm):
     for k in ("H", "rho", "a", "dudt"):
         assert r[k] < REL, f"blast on {comm.size} ranks: {k} differs from one rank by {r[k]} (bound {REL})"
     assert r["levels_equal"], "blast: levels or step ends differ from one rank"
+    if comm.size > 1:  # per evaluation: boxes (sizes, data), ghost counts, two field sets, the marks back
+        evaluations = runs["dist"].halo_counters["halos"]
+        assert traffic["sph halos"]["rounds"] == 6 * evaluations, (traffic, evaluations)
     marks = comm.allreduce("check", np.array([runs["dist"].halo_counters["remote_marks"]]))[0]
-    assert comm.size == 1 or marks > 0, "no particle was marked by another rank's target: the wake-ups across ranks are not exercised"
+    assert comm.size == 1 or marks > 0, "no particle was marked by another rank's target: no wake-up across ranks"
     steps = comm.allreduce("check", np.array([runs["dist"].counters.steps]), "max")[0]
-    assert steps == runs["serial"].counters.steps, f"blast: {steps} steps on the ranks, {runs['serial'].counters.steps} serial"
+    n_serial = runs["serial"].counters.steps
+    assert steps == n_serial, f"blast: {steps} steps on the ranks, {n_serial} serial"
     return {"run": r, "steps": int(steps), "local": len(mine), "levels": np.bincount(ser["level"]).tolist(),
             "halo": dict(runs["dist"].halo_counters), "traffic": traffic}
 
@@ -212,7 +218,8 @@ def injection_check(comm):
     ser, dist = codes
     x = ser.particles.raw("position")
     c = int(np.argmin(np.linalg.norm(x - 0.5, axis=1)))
-    heat = {int(i): 1e3 for i in ser.particles.raw("id")[np.linalg.norm(x - x[c], axis=1) < 2 * ser.particles.raw("h")[c]]}
+    kernel = np.linalg.norm(x - x[c], axis=1) < 2 * ser.particles.raw("h")[c]
+    heat = {int(i): 1e3 for i in ser.particles.raw("id")[kernel]}
     for code in codes:
         ids = code.particles.raw("id")
         idx = np.flatnonzero(np.isin(ids, list(heat)))
