@@ -45,19 +45,18 @@ def build(name: str = "evrard", n: int = 5000, integrator: str = "fast", cfl: fl
     """The scene's codes and its FAST (or Ind) integrator, ready to evolve.
 
     ``sph``: further SPH parameters (e.g. a formulation variant, bridge/variants.py)."""
+    gas = SPH(cfl=cfl, **(sph or {}))
+    gas.particles.add_particles(evrard(n, u=DEFAULTS[name]["u"]))
+    gravity = TreeGravity(epsilon=eps, theta=theta)
     comm = world()
-    ic = evrard(n, u=DEFAULTS[name]["u"])
-    if comm.size == 1:
-        gas = SPH(cfl=cfl, **(sph or {}))
-        gas.particles.add_particles(ic)
-        gravity = TreeGravity(epsilon=eps, theta=theta)
-    else:  # under mpiexec: every rank builds the same sphere and keeps its Morton domain (docs/parallel.md)
+    if comm.size > 1:  # under mpiexec: every rank built the same sphere and keeps its Morton domain of it
         if name == "explosion":
             raise ParameterError("explosion under mpiexec: its set-up heats the kernel of the densest particle, "
                                  "whose neighbours lie on several ranks (not built in the scene, issue 13); run it "
                                  "on one rank")
+        whole = gas.particles
         gas = DistributedSPH(cfl=cfl, comm=comm, **(sph or {}))
-        gas.particles.add_particles(ic[whole_set_domain(comm, ic.raw("position"), name)])
+        gas.particles.add_particles(whole[whole_set_domain(comm, whole.raw("position"), name)])
         gravity = DistributedTreeGravity(epsilon=eps, theta=theta, comm=comm)
     system = FAST(gravity, [gas], dt_max=dt_max, step_factor=step_factor, integrator=integrator)
     if name == "explosion":
