@@ -2,7 +2,7 @@
 (cooling, feedback) and NumPy twins."""
 
 from .cooling import Cooling, CoolingTable
-from .density import density_numpy, force_numpy, limiter_numpy
+from .density import density_numpy, disph_numpy, force_numpy, limiter_numpy
 from .eos import IdealGas, Isothermal
 from .feedback import SupernovaFeedback
 from .kernels import DEFAULT_NEIGHBOURS, KERNELS, kernel, kernel_native
@@ -18,6 +18,7 @@ __all__ = [
     "IdealGas",
     "Isothermal",
     "density_numpy",
+    "disph_numpy",
     "force_numpy",
     "limiter_numpy",
     "Cooling",

@@ -6,7 +6,10 @@ of the shared integer timeline:
 * density with adaptive smoothing lengths, (4 pi / 3) H^3 rho = n_ngb m
   (Springel & Hernquist 2002), Newton-Raphson with bisection fallback;
 * the grad-h density-energy equations of motion (SH02 eq. 7 written for u,
-  Price 2012 eqs. 39-40), which conserve energy to the integrator's accuracy;
+  Price 2012 eqs. 39-40), which conserve energy to the integrator's accuracy,
+  or (``formulation = "disph"``) density-independent SPH with the energy
+  density q = sum_j m_j u_j W_ij as the smoothed quantity (Saitoh & Makino 2013;
+  its grad-h term as Hopkins 2013 eqs. 7-9), ideal gas only;
 * signal-velocity artificial viscosity (Monaghan 1997; Springel 2005 eq. 14)
   with the Balsara (1995) switch;
 * cubic spline, Wendland C2 and C4 kernels (Dehnen & Aly 2012), support H = 2h;
@@ -92,6 +95,8 @@ class _Step:
     H: np.ndarray | None = None
     rho: np.ndarray | None = None
     omega: np.ndarray | None = None
+    q: np.ndarray | None = None  # DISPH energy density (Saitoh & Makino 2013); None for density-energy
+    gradh: np.ndarray | None = None  # its grad-h term (Hopkins 2013 eq. 9 over u_i)
     divv: np.ndarray | None = None
     curl: np.ndarray | None = None
     bal: np.ndarray | None = None
@@ -127,7 +132,7 @@ def _check_kernel_neighbours(v):
     return None if v is None or (np.isfinite(v) and v > 1) else "must be None (the kernel's default) or > 1"
 
 
-FORMULATIONS = ("density-energy",)
+FORMULATIONS = ("density-energy", "disph")
 VISCOSITY_SWITCHES = ("none", "morris-monaghan")
 CONDUCTIVITY_SIGNALS = ("pressure", "velocity")
 
@@ -172,7 +177,9 @@ class SPH(BlockStepHydro):
         Parameter("eos", "ideal", "equation of state", choices=EOS_NAMES),
         Parameter("gamma", 5.0 / 3.0, "adiabatic index of the ideal gas", check=lambda v: None if v > 1 else "must be > 1"),
         Parameter("sound_speed", None, "sound speed of the isothermal EOS", dim=SPEED, check=positive),
-        Parameter("formulation", "density-energy", "SPH formulation: 'density-energy' (grad-h, SH02 eq. 7 for u)",
+        Parameter("formulation", "density-energy", "SPH formulation: 'density-energy' (grad-h, SH02 eq. 7 for u) "
+                  "or 'disph' (Saitoh & Makino 2013: the pressure P = (gamma - 1) sum_j m_j u_j W_ij is smoothed, "
+                  "contacts carry no pressure blip; ideal gas with u > 0); fixed once the state is built",
                   choices=FORMULATIONS),
         Parameter("alpha", 1.0, "artificial viscosity strength (Monaghan 1997); with a viscosity_switch its maximum",
                   check=non_negative),
@@ -251,6 +258,10 @@ class SPH(BlockStepHydro):
         if u.size and u.min() < 0:
             i = int(np.argmin(u))
             raise ParticleError(f"{name}: particle {i} has u = {u[i]}; specific internal energy must be >= 0")
+        if self.parameters.formulation == "disph" and u.size and u.min() <= 0:
+            i = int(np.argmin(u))
+            raise ParticleError(f"{name}: particle {i} has u = {u[i]}; formulation 'disph' weighs each particle by "
+                                "m u (Saitoh & Makino 2013), so every u must be > 0: give cold gas a small u > 0")
         if h.size and h.min() <= 0:
             i = int(np.argmin(h))
             raise ParticleError(
@@ -581,6 +592,15 @@ class SPH(BlockStepHydro):
         if p.viscosity_switch != "none" and p.alpha_min > p.alpha:
             raise ParameterError(f"{self.name}.parameters.alpha_min = {p.alpha_min} exceeds alpha = {p.alpha} (the "
                                  "switch's maximum); set alpha_min <= alpha")
+        if p.formulation == "disph" and p.eos != "ideal":
+            raise ParameterError(f"{self.name}.parameters.formulation = 'disph' needs eos = 'ideal' (its pressure is "
+                                 "(gamma - 1) sum_j m_j u_j W_ij, Saitoh & Makino 2013; an isothermal P = c^2 rho "
+                                 "has no energy density to smooth and would be density-energy SPH): use "
+                                 "formulation = 'density-energy' with eos = 'isothermal'")
+        if not self._dirty and p.formulation != self._formulation:
+            raise ParameterError(f"{self.name}.parameters.formulation = {p.formulation!r}, but the state was built "
+                                 f"with {self._formulation!r}; set the formulation before the first evolve_model "
+                                 "(or build a new code)")
         if p.cooling is not None and (p.eos != "ideal" or p.cooling.gamma != p.gamma):
             raise ParameterError(f"{self.name}.parameters.cooling needs eos = 'ideal' with the cooling's gamma "
                                  f"({p.cooling.gamma}); the code has eos = {p.eos!r}, gamma = {p.gamma}: build "
@@ -631,6 +651,8 @@ class SPH(BlockStepHydro):
         self._curl = np.zeros(n)
         self._rho0 = np.ones(n)
         self._omega = np.ones(n)
+        self._q0 = np.ones(n)
+        self._gradh = np.zeros(n)
         self._bal = np.ones(n)
         self._alpha = np.full(n, float(p.alpha))  # a switch starts at its maximum: shocks in the IC are caught
         self._vsig = np.zeros(n)
@@ -655,9 +677,11 @@ class SPH(BlockStepHydro):
         p = self.parameters
         self._box = np.zeros(3) if p.box is None else np.asarray(p.box, dtype=np.float64).copy()
         self._periodic = p.box is not None
+        self._formulation = p.formulation
         for f in DERIVED:
             if f.rows == "particle" and f.name not in ("slot", "mass_s"):  # those two: _index_tree
-                setattr(self, f.attr, np.empty((n, *f.shape), dtype=f.dtype))
+                setattr(self, f.attr, np.zeros((n, *f.shape), dtype=f.dtype))  # zeros: those a formulation
+                # leaves unused (gradh_s of density-energy) are defined too
 
     def _threads(self, work: int, serial_below: int) -> int:
         return 1 if work < serial_below else self.parameters.threads
@@ -697,7 +721,8 @@ class SPH(BlockStepHydro):
                                 self._threads(len(self._order), SERIAL_BELOW_N), self._order, float(t), self._t0f, self._x0, self._v0, self._a, self._u0,
                                 self._dudt, self._H0, self._rho0, self._divv, self._omega, self._bal, self._alpha,
                                 self._pos_s, self._vel_s, self._u_s, self._H_s, self._rho_s, self._A_s, self._c_s,
-                                self._bal_s, self._alpha_s)
+                                self._bal_s, self._alpha_s, self._formulation == "disph", self._q0, self._gradh,
+                                self._gradh_s)
         c.seconds_predict += _time.perf_counter() - t0
         if bad >= 0:
             raise ParticleError(
@@ -837,11 +862,13 @@ class SPH(BlockStepHydro):
         rho, omega, divv, curl = (np.empty(m) for _ in range(4))
         n_in = np.empty(m, dtype=np.int64)
         status = np.empty(m, dtype=np.int32)
+        disph = self._formulation == "disph"
+        q, gradh = (np.empty(m if disph else 0) for _ in range(2))
         c.interactions += _core.sph_density(
             kernel_code(p.kernel), self._n_ngb, float(p.h_tolerance), 100, int(p.max_neighbours), self._periodic,
             self._box, self._threads(m, SERIAL_BELOW_ACTIVE), self._tree_begin, self._tree_end, self._tree_next,
             self._lo, self._hi, st.slots, self._pos_s, self._vel_s, self._mass_s, H, rho, omega, divv, curl, n_in,
-            status)
+            status, disph, self._u_s, q, gradh)
         c.density_evaluations += m
         c.seconds_density += _time.perf_counter() - t0
         if status.any():
@@ -857,7 +884,18 @@ class SPH(BlockStepHydro):
             bal = np.ones(m)
         self._H_s[st.slots] = H
         self._rho_s[st.slots] = rho
-        self._A_s[st.slots] = eos.pressure(rho, u) / (omega * rho * rho)
+        if disph:
+            # DISPH (Saitoh & Makino 2013): P = (gamma - 1) q, volume m u / q, A = P / q_hat^2 with q_hat = q / u
+            bad = ~(np.isfinite(q) & (q > 0) & np.isfinite(gradh))
+            if bad.any():
+                j = int(np.flatnonzero(bad)[0])
+                raise ParticleError(f"{self.name}: particle {int(st.act[j])} has DISPH energy density q = {q[j]} "
+                                    f"(u = {u[j]}) at t = {st.t}; formulation 'disph' needs u > 0 everywhere")
+            self._A_s[st.slots] = (eos.gamma - 1.0) * u * u / q
+            self._gradh_s[st.slots] = gradh
+            st.q, st.gradh = q, gradh
+        else:
+            self._A_s[st.slots] = eos.pressure(rho, u) / (omega * rho * rho)
         self._c_s[st.slots] = cs
         self._bal_s[st.slots] = bal
         st.alpha = self._viscosity_alpha(st, divv, cs, H)
@@ -901,7 +939,7 @@ class SPH(BlockStepHydro):
             kernel_code(p.kernel), self._alpha_u, p.conductivity_signal == "pressure", float(p.gamma), self._periodic, self._box, self._threads(m, SERIAL_BELOW_ACTIVE),
             self._tree_begin, self._tree_end, self._tree_next, self._lo, self._hi, self._hmax, st.slots, self._pos_s,
             self._vel_s, self._mass_s, self._H_s, self._rho_s, self._A_s, self._c_s, self._bal_s, self._alpha_s,
-            self._u_s, acc, dudt, vsig)
+            self._u_s, acc, dudt, vsig, self._formulation == "disph", self._gradh_s)
         c.force_evaluations += m
         c.seconds_force += _time.perf_counter() - t0
         if not self._eos.evolves_u:
@@ -988,6 +1026,9 @@ class SPH(BlockStepHydro):
         self._H0[act] = st.H
         self._rho0[act] = st.rho
         self._omega[act] = st.omega
+        if st.q is not None:
+            self._q0[act] = st.q
+            self._gradh[act] = st.gradh
         self._divv[act] = st.divv
         self._curl[act] = st.curl
         self._bal[act] = st.bal
@@ -1038,4 +1079,9 @@ class SPH(BlockStepHydro):
         pr.raw("velocity")[o] = self._vel_s
         pr.raw("u")[o] = self._u_s
         pr.raw("h")[o] = 0.5 * self._H_s
-        pr.raw("rho")[o] = self._rho_s
+        if self._formulation == "disph":
+            # DISPH's density q / u (mass over its volume m u / q, Saitoh & Makino 2013): with u it gives the
+            # code's pressure P = (gamma - 1) rho u, continuous across contacts where u jumps
+            pr.raw("rho")[o] = (self.parameters.gamma - 1.0) * self._u_s / self._A_s
+        else:
+            pr.raw("rho")[o] = self._rho_s

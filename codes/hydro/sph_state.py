@@ -32,6 +32,7 @@ __all__ = ["DERIVED", "SAVED", "STATE", "StateField", "check_saved"]
 RATE: Dim = (0, 0, -1)  # 1 / time: div v, |curl v|
 HEATING: Dim = (0, 2, -3)  # du/dt
 PRESSURE_FACTOR: Dim = (-1, 5, -2)  # A = P / (Omega rho^2)
+ENERGY_DENSITY: Dim = (1, -1, -2)  # DISPH's q = sum_j m_j u_j W_ij
 
 
 @dataclass(frozen=True)
@@ -76,6 +77,10 @@ STATE: tuple[StateField, ...] = (
     _p("H0", LENGTH, "kernel support H = 2h at t0f"),
     _p("rho0", DENSITY, "density at t0f"),
     _p("omega", DIMENSIONLESS, "grad-h term Omega at t0f (SH02 eq. 8)"),
+    _p("q0", ENERGY_DENSITY, "DISPH energy density q = P / (gamma - 1) at t0f (Saitoh & Makino 2013; 1 for "
+       "formulation 'density-energy')"),
+    _p("gradh", DIMENSIONLESS, "DISPH grad-h term H dq/dH / (3 rho Omega u) at t0f (Hopkins 2013 eq. 9; 0 for "
+       "formulation 'density-energy')"),
     _p("divv", RATE, "div v at t0f (Price 2012 eq. 101)"),
     _p("curl", RATE, "magnitude of curl v at t0f (Price 2012 eq. 102)"),
     _p("bal", DIMENSIONLESS, "Balsara (1995) factor at t0f"),
@@ -113,7 +118,8 @@ STATE: tuple[StateField, ...] = (
     _p("u_s", SPECIFIC_ENERGY, "predicted u, tree order", kind="derived"),
     _p("H_s", LENGTH, "predicted H, tree order (the new H of particles just evaluated)", kind="derived"),
     _p("rho_s", DENSITY, "predicted density, tree order", kind="derived"),
-    _p("A_s", PRESSURE_FACTOR, "P / (Omega rho^2), tree order", kind="derived"),
+    _p("A_s", PRESSURE_FACTOR, "P / (Omega rho^2) (DISPH: P / q_hat^2, q_hat = q / u), tree order", kind="derived"),
+    _p("gradh_s", DIMENSIONLESS, "DISPH grad-h term, tree order (0 for 'density-energy')", kind="derived"),
     _p("c_s", SPEED, "sound speed, tree order", kind="derived"),
     _p("bal_s", DIMENSIONLESS, "Balsara factor, tree order", kind="derived"),
     _p("alpha_s", DIMENSIONLESS, "viscosity alpha, tree order", kind="derived"),
@@ -126,6 +132,8 @@ STATE: tuple[StateField, ...] = (
     _code("box", np.float64, LENGTH, "periodic box lengths (zeros: open; parameters.box)", shape=(3,),
           kind="derived"),
     _code("periodic", bool, None, "parameters.box is set", kind="derived"),
+    _code("formulation", str, None, "parameters.formulation when the state was built (fixed from then on)",
+          kind="derived"),
 )
 SAVED = tuple(f for f in STATE if f.kind == "saved")
 DERIVED = tuple(f for f in STATE if f.kind == "derived")

@@ -82,11 +82,14 @@ def test_a_checkpoint_holds_exactly_the_saved_fields(tmp_path):
         assert json.loads(h["state/state"].attrs["__keys__"]) == [f.name for f in SAVED]
 
 
-@pytest.mark.parametrize("params", [{}, TERMS], ids=["default", "switch+conductivity"])
+@pytest.mark.parametrize("params", [{}, TERMS, {"formulation": "disph", **TERMS}],
+                         ids=["default", "switch+conductivity", "disph+switch+conductivity"])
 def test_restored_code_has_every_field_and_continues_bit_for_bit(tmp_path, params):
     code = started_box(**params)
     if params:
         assert code._alpha.std() > 0.01  # the switch's alpha differs between particles: it is state
+    if params.get("formulation") == "disph":
+        assert code._gradh.std() > 0.01 and code._q0.std() > 0.01  # DISPH's q and grad-h term: state too
     write_checkpoint(tmp_path / "s.h5", code)
     fresh = box_code(**params)  # built the same way, never evolved
     restore(fresh, tmp_path / "s.h5")

@@ -261,14 +261,18 @@ static void sph_check_slots(Idx tslot, std::int64_t n) {
 static std::int64_t sph_density(int kernel, double n_ngb, double tol, int max_iter, std::int64_t max_ngb,
                                 bool periodic, Vec L, int threads, Idx begin, Idx end, Idx next, Vec3 lo,
                                 Vec3 hi, Idx tslot, Vec3 pos_s, Vec3 vel_s, Vec mass_s, Out H_io, Out rho,
-                                Out omega, Out divv, Out curlv, IdxOut n_inside, I32Out status) {
+                                Out omega, Out divv, Out curlv, IdxOut n_inside, I32Out status, bool disph,
+                                Vec u_s, Out q, Out gradh) {
   const auto m = static_cast<std::int64_t>(tslot.shape(0));
   const auto n = static_cast<std::int64_t>(pos_s.shape(0));
-  if (static_cast<std::int64_t>(vel_s.shape(0)) != n || static_cast<std::int64_t>(mass_s.shape(0)) != n)
-    throw std::invalid_argument("pos_s, vel_s, mass_s must have one row per particle");
+  if (static_cast<std::int64_t>(vel_s.shape(0)) != n || static_cast<std::int64_t>(mass_s.shape(0)) != n ||
+      static_cast<std::int64_t>(u_s.shape(0)) != n)
+    throw std::invalid_argument("pos_s, vel_s, mass_s, u_s must have one row per particle");
   for (auto len : {H_io.shape(0), rho.shape(0), omega.shape(0), divv.shape(0), curlv.shape(0),
                    n_inside.shape(0), status.shape(0)})
     if (static_cast<std::int64_t>(len) != m) throw std::invalid_argument("outputs must have one entry per target");
+  if (disph && (static_cast<std::int64_t>(q.shape(0)) != m || static_cast<std::int64_t>(gradh.shape(0)) != m))
+    throw std::invalid_argument("with disph, q and gradh must have one entry per target");
   sph_check_slots(tslot, n);
   sph::DensityParams p;
   p.kernel = sph_kernel(kernel);
@@ -278,20 +282,22 @@ static std::int64_t sph_density(int kernel, double n_ngb, double tol, int max_it
   p.max_ngb = max_ngb;
   p.box = sph_box(periodic, L);
   p.threads = threads;
+  p.disph = disph;
   const sph::TreeView t = sph_tree(begin, end, next, lo, hi, nullptr);
   nb::gil_scoped_release release;
-  return sph::density(p, t, m, tslot.data(), pos_s.data(), vel_s.data(), mass_s.data(), H_io.data(),
-                      rho.data(), omega.data(), divv.data(), curlv.data(), n_inside.data(), status.data());
+  return sph::density(p, t, m, tslot.data(), pos_s.data(), vel_s.data(), mass_s.data(), u_s.data(), H_io.data(),
+                      rho.data(), omega.data(), divv.data(), curlv.data(), n_inside.data(), status.data(), q.data(),
+                      gradh.data());
 }
 
 static std::int64_t sph_force(int kernel, double alpha_u, bool conduct_pressure, double gamma, bool periodic, Vec L, int threads, Idx begin, Idx end,
                               Idx next, Vec3 lo, Vec3 hi, Vec hmax, Idx tslot, Vec3 pos_s, Vec3 vel_s,
                               Vec mass_s, Vec H_s, Vec rho_s, Vec A_s, Vec c_s, Vec bal_s, Vec alpha_s, Vec u_s,
-                              Out3 acc, Out dudt, Out vsig) {
+                              Out3 acc, Out dudt, Out vsig, bool disph, Vec gradh_s) {
   const auto m = static_cast<std::int64_t>(tslot.shape(0));
   const auto n = static_cast<std::int64_t>(pos_s.shape(0));
   for (auto len : {vel_s.shape(0), mass_s.shape(0), H_s.shape(0), rho_s.shape(0), A_s.shape(0), c_s.shape(0),
-                   bal_s.shape(0), alpha_s.shape(0), u_s.shape(0)})
+                   bal_s.shape(0), alpha_s.shape(0), u_s.shape(0), gradh_s.shape(0)})
     if (static_cast<std::int64_t>(len) != n) throw std::invalid_argument("neighbour arrays must have one row per particle");
   if (static_cast<std::int64_t>(acc.shape(0)) != m || static_cast<std::int64_t>(dudt.shape(0)) != m ||
       static_cast<std::int64_t>(vsig.shape(0)) != m)
@@ -306,37 +312,41 @@ static std::int64_t sph_force(int kernel, double alpha_u, bool conduct_pressure,
   p.gm1 = gamma - 1.0;
   p.box = sph_box(periodic, L);
   p.threads = threads;
+  p.disph = disph;
   const sph::TreeView t = sph_tree(begin, end, next, lo, hi, hmax.data());
   nb::gil_scoped_release release;
   return sph::force(p, t, m, tslot.data(), pos_s.data(), vel_s.data(), mass_s.data(), H_s.data(), rho_s.data(),
-                    A_s.data(), c_s.data(), bal_s.data(), alpha_s.data(), u_s.data(), acc.data(), dudt.data(),
-                    vsig.data());
+                    A_s.data(), c_s.data(), bal_s.data(), alpha_s.data(), u_s.data(), gradh_s.data(), acc.data(),
+                    dudt.data(), vsig.data());
 }
 
 static std::int64_t sph_predict(int eos, double gamma, double c_iso, bool periodic, Vec L, int threads, Idx order,
                                 double t, Vec t0, Vec3 x0, Vec3 v0, Vec3 a, Vec u0, Vec dudt, Vec H0, Vec rho0,
                                 Vec divv, Vec omega, Vec bal, Vec alpha, Out3 pos_s, Out3 vel_s, Out u_s, Out H_s,
-                                Out rho_s, Out A_s, Out c_s, Out bal_s, Out alpha_s) {
+                                Out rho_s, Out A_s, Out c_s, Out bal_s, Out alpha_s, bool disph, Vec q0, Vec gradh,
+                                Out gradh_s) {
   const auto n = static_cast<std::int64_t>(order.shape(0));
   for (auto len : {t0.shape(0), x0.shape(0), v0.shape(0), a.shape(0), u0.shape(0), dudt.shape(0), H0.shape(0),
                    rho0.shape(0), divv.shape(0), omega.shape(0), bal.shape(0), alpha.shape(0), pos_s.shape(0),
                    vel_s.shape(0), u_s.shape(0), H_s.shape(0), rho_s.shape(0), A_s.shape(0), c_s.shape(0),
-                   bal_s.shape(0), alpha_s.shape(0)})
+                   bal_s.shape(0), alpha_s.shape(0), q0.shape(0), gradh.shape(0), gradh_s.shape(0)})
     if (static_cast<std::int64_t>(len) != n) throw std::invalid_argument("every array must have one row per particle");
   for (std::int64_t k = 0; k < n; ++k)
     if (order.data()[k] < 0 || order.data()[k] >= n) throw std::invalid_argument("order entry out of range");
   if (eos != 0 && eos != 1) throw std::invalid_argument("eos must be 0 (ideal) or 1 (isothermal)");
+  if (disph && eos != 0) throw std::invalid_argument("disph needs eos 0 (ideal gas)");
   sph::PredictParams p;
   p.eos = static_cast<sph::Eos>(eos);
   p.gamma = gamma;
   p.c_iso = c_iso;
   p.box = sph_box(periodic, L);
   p.threads = threads;
+  p.disph = disph;
   nb::gil_scoped_release release;
   return sph::predict(p, n, order.data(), t, t0.data(), x0.data(), v0.data(), a.data(), u0.data(), dudt.data(),
-                      H0.data(), rho0.data(), divv.data(), omega.data(), bal.data(), alpha.data(), pos_s.data(),
-                      vel_s.data(), u_s.data(), H_s.data(), rho_s.data(), A_s.data(), c_s.data(), bal_s.data(),
-                      alpha_s.data());
+                      H0.data(), rho0.data(), divv.data(), omega.data(), bal.data(), alpha.data(), q0.data(),
+                      gradh.data(), pos_s.data(), vel_s.data(), u_s.data(), H_s.data(), rho_s.data(), A_s.data(),
+                      c_s.data(), bal_s.data(), alpha_s.data(), gradh_s.data());
 }
 
 static void sph_node_hmax(Idx begin, Idx end, Idx next, Vec H_s, Out hmax, int threads) {
@@ -488,7 +498,8 @@ NB_MODULE(_core, m) {
         nb::arg("pos_s").noconvert(), nb::arg("vel_s").noconvert(), nb::arg("mass_s").noconvert(),
         nb::arg("H_io").noconvert(), nb::arg("rho").noconvert(), nb::arg("omega").noconvert(),
         nb::arg("divv").noconvert(), nb::arg("curlv").noconvert(), nb::arg("n_inside").noconvert(),
-        nb::arg("status").noconvert(),
+        nb::arg("status").noconvert(), nb::arg("disph"), nb::arg("u_s").noconvert(), nb::arg("q").noconvert(),
+        nb::arg("gradh").noconvert(),
         "SPH density loop with the smoothing-length iteration (see sph.hpp); returns pair evaluations.");
   m.def("sph_force", &sph_force, nb::arg("kernel"), nb::arg("alpha_u"), nb::arg("conduct_pressure"),
         nb::arg("gamma"), nb::arg("periodic"),
@@ -498,7 +509,8 @@ NB_MODULE(_core, m) {
         nb::arg("vel_s").noconvert(), nb::arg("mass_s").noconvert(), nb::arg("H_s").noconvert(),
         nb::arg("rho_s").noconvert(), nb::arg("A_s").noconvert(), nb::arg("c_s").noconvert(),
         nb::arg("bal_s").noconvert(), nb::arg("alpha_s").noconvert(), nb::arg("u_s").noconvert(),
-        nb::arg("acc").noconvert(), nb::arg("dudt").noconvert(), nb::arg("vsig").noconvert(),
+        nb::arg("acc").noconvert(), nb::arg("dudt").noconvert(), nb::arg("vsig").noconvert(), nb::arg("disph"),
+        nb::arg("gradh_s").noconvert(),
         "SPH force loop: grad-h pressure force, viscosity, conductivity, du/dt, signal velocity; returns pair "
         "evaluations.");
   m.def("sph_predict", &sph_predict, nb::arg("eos"), nb::arg("gamma"), nb::arg("c_iso"), nb::arg("periodic"),
@@ -509,7 +521,8 @@ NB_MODULE(_core, m) {
         nb::arg("bal").noconvert(), nb::arg("alpha").noconvert(), nb::arg("pos_s").noconvert(),
         nb::arg("vel_s").noconvert(), nb::arg("u_s").noconvert(), nb::arg("H_s").noconvert(),
         nb::arg("rho_s").noconvert(), nb::arg("A_s").noconvert(), nb::arg("c_s").noconvert(),
-        nb::arg("bal_s").noconvert(), nb::arg("alpha_s").noconvert(),
+        nb::arg("bal_s").noconvert(), nb::arg("alpha_s").noconvert(), nb::arg("disph"), nb::arg("q0").noconvert(),
+        nb::arg("gradh").noconvert(), nb::arg("gradh_s").noconvert(),
         "Predict all particles to t into slot order; returns the first particle with bad u, or -1.");
   m.def("sph_node_hmax", &sph_node_hmax, nb::arg("begin").noconvert(), nb::arg("end").noconvert(),
         nb::arg("next").noconvert(), nb::arg("H_s").noconvert(), nb::arg("hmax").noconvert(), nb::arg("threads"),

@@ -18,13 +18,14 @@ namespace sph {
 namespace CODES_ISA {
 std::int64_t density(const DensityParams& p, const TreeView& tree, std::int64_t m,
                      const std::int64_t* tslot, const double* pos_s, const double* vel_s,
-                     const double* mass_s, double* H_io, double* rho, double* omega,
-                     double* divv, double* curlv, std::int64_t* n_inside, int* status);
+                     const double* mass_s, const double* u_s, double* H_io, double* rho, double* omega,
+                     double* divv, double* curlv, std::int64_t* n_inside, int* status, double* q_out,
+                     double* gradh_out);
 std::int64_t force(const ForceParams& p, const TreeView& tree, std::int64_t m,
                    const std::int64_t* tslot, const double* pos_s, const double* vel_s,
                    const double* mass_s, const double* H_s, const double* rho_s,
                    const double* A_s, const double* c_s, const double* bal_s, const double* alpha_s,
-                   const double* u_s, double* acc, double* dudt, double* vsig);
+                   const double* u_s, const double* gradh_s, double* acc, double* dudt, double* vsig);
 std::int64_t limiter_scatter(const Box& box, const TreeView& tree, std::int64_t m,
                              const std::int64_t* tslot, const std::int64_t* level,
                              const double* pos_s, const double* H_s, std::int64_t* maxlev_s,

@@ -331,11 +331,12 @@ void kernel_eval(Kernel k, std::int64_t n, const double* r, double H, double* w,
 
 namespace {
 
-template <Kernel K>
+template <Kernel K, bool Disph>
 std::int64_t density_impl(const DensityParams& p, const TreeView& tree, std::int64_t m,
                           const std::int64_t* tslot, const double* pos_s, const double* vel_s,
-                          const double* mass_s, double* H_io, double* rho_out, double* omega_out,
-                          double* divv_out, double* curl_out, std::int64_t* n_inside, int* status) {
+                          const double* mass_s, const double* u_s, double* H_io, double* rho_out,
+                          double* omega_out, double* divv_out, double* curl_out, std::int64_t* n_inside,
+                          int* status, double* q_out, double* gradh_out) {
   const double s = sigma(K);
   const double four_pi_3 = 4.0 * pi / 3.0;
   double Lmin = 0;
@@ -427,12 +428,25 @@ std::int64_t density_impl(const DensityParams& p, const TreeView& tree, std::int
       // omega, div v, curl v at the converged H.
       const double Hinv = 1.0 / H, H4 = Hinv * Hinv * Hinv * Hinv, H2 = H * H;
       double dv = 0, cx = 0, cy = 0, cz = 0;
+      // DISPH: q = sum_j m_j u_j W_ij(H) and H dq/dH (before the factors s / H^3), self term first
+      double q = 0, dq = 0;
+      if constexpr (Disph) {
+        double w0, dw0;
+        shapeK<K>(0.0, w0, dw0);
+        q = mi * u_s[i] * w0;
+        dq = -3.0 * q;
+      }
       const double* vi = vel_s + 3 * i;
       for (const Ngb& n : list) {
         if (n.r2 >= H2 || n.j == i) continue;
         const double r = n.r;
         double w, dw;
         shapeK<K>(r * Hinv, w, dw);
+        if constexpr (Disph) {
+          const double mu = n.m * u_s[n.j];
+          q += mu * w;
+          dq -= mu * (3.0 * w + r * Hinv * dw);  // H dW/dH = -(s / H^3) (3 w + q w')
+        }
         const double g = n.m * s * dw * H4 / r;  // m_j dW/dr / r
         const double vx = vi[0] - vel_s[3 * n.j], vy = vi[1] - vel_s[3 * n.j + 1],
                      vz = vi[2] - vel_s[3 * n.j + 2];
@@ -449,29 +463,53 @@ std::int64_t density_impl(const DensityParams& p, const TreeView& tree, std::int
       curl_out[t] = std::sqrt(cx * cx + cy * cy + cz * cz) / (omega * rho);
       n_inside[t] = count;
       status[t] = st;
+      if constexpr (Disph) {
+        // P_i = (gamma - 1) q_i (Saitoh & Makino 2013 sec. 2); the grad-h term of the q estimate with
+        // H fixed by the mass density (Hopkins 2013 eq. 9): gradh_i = H dq/dH / (3 rho omega u_i)
+        const double H3 = Hinv * Hinv * Hinv;
+        q_out[t] = q * s * H3;
+        gradh_out[t] = dq * s * H3 / (3.0 * rho * omega * u_s[i]);
+      }
     }
     }
   }
   return pairs;
 }
 
+template <bool Disph>
+std::int64_t density_formulation(const DensityParams& p, const TreeView& tree, std::int64_t m,
+                                 const std::int64_t* tslot, const double* pos_s, const double* vel_s,
+                                 const double* mass_s, const double* u_s, double* H_io, double* rho_out,
+                                 double* omega_out, double* divv_out, double* curl_out, std::int64_t* n_inside,
+                                 int* status, double* q_out, double* gradh_out) {
+  switch (p.kernel) {  // one instantiation per kernel: no switch in the pair loops
+    case Kernel::cubic:
+      return density_impl<Kernel::cubic, Disph>(p, tree, m, tslot, pos_s, vel_s, mass_s, u_s, H_io, rho_out,
+                                                omega_out, divv_out, curl_out, n_inside, status, q_out, gradh_out);
+    case Kernel::wendland_c2:
+      return density_impl<Kernel::wendland_c2, Disph>(p, tree, m, tslot, pos_s, vel_s, mass_s, u_s, H_io,
+                                                      rho_out, omega_out, divv_out, curl_out, n_inside, status,
+                                                      q_out, gradh_out);
+    default:
+      return density_impl<Kernel::wendland_c4, Disph>(p, tree, m, tslot, pos_s, vel_s, mass_s, u_s, H_io,
+                                                      rho_out, omega_out, divv_out, curl_out, n_inside, status,
+                                                      q_out, gradh_out);
+  }
+}
+
 }  // namespace
 
 std::int64_t density(const DensityParams& p, const TreeView& tree, std::int64_t m,
                      const std::int64_t* tslot, const double* pos_s, const double* vel_s,
-                     const double* mass_s, double* H_io, double* rho_out, double* omega_out,
-                     double* divv_out, double* curl_out, std::int64_t* n_inside, int* status) {
-  switch (p.kernel) {  // one instantiation per kernel: no switch in the pair loops
-    case Kernel::cubic:
-      return density_impl<Kernel::cubic>(p, tree, m, tslot, pos_s, vel_s, mass_s, H_io, rho_out, omega_out,
-                                         divv_out, curl_out, n_inside, status);
-    case Kernel::wendland_c2:
-      return density_impl<Kernel::wendland_c2>(p, tree, m, tslot, pos_s, vel_s, mass_s, H_io, rho_out,
-                                               omega_out, divv_out, curl_out, n_inside, status);
-    default:
-      return density_impl<Kernel::wendland_c4>(p, tree, m, tslot, pos_s, vel_s, mass_s, H_io, rho_out,
-                                               omega_out, divv_out, curl_out, n_inside, status);
-  }
+                     const double* mass_s, const double* u_s, double* H_io, double* rho_out, double* omega_out,
+                     double* divv_out, double* curl_out, std::int64_t* n_inside, int* status, double* q_out,
+                     double* gradh_out) {
+  // one instantiation per formulation too: the density-energy loop is the one it was before DISPH
+  if (p.disph)
+    return density_formulation<true>(p, tree, m, tslot, pos_s, vel_s, mass_s, u_s, H_io, rho_out, omega_out,
+                                     divv_out, curl_out, n_inside, status, q_out, gradh_out);
+  return density_formulation<false>(p, tree, m, tslot, pos_s, vel_s, mass_s, u_s, H_io, rho_out, omega_out,
+                                    divv_out, curl_out, n_inside, status, q_out, gradh_out);
 }
 
 namespace {
@@ -501,12 +539,12 @@ inline double dWdr_inv(double r, double Hinv, double s) {
   return s * dshape<K>(q) * H2 * H2;
 }
 
-template <Kernel K>
+template <Kernel K, bool Disph>
 std::int64_t force_impl(const ForceParams& p, const TreeView& tree, std::int64_t m,
                         const std::int64_t* tslot, const double* pos_s, const double* vel_s,
                         const double* mass_s, const double* H_s, const double* rho_s,
                         const double* A_s, const double* c_s, const double* bal_s, const double* alpha_s,
-                        const double* u_s, double* acc, double* dudt, double* vsig) {
+                        const double* u_s, const double* gradh_s, double* acc, double* dudt, double* vsig) {
   const Box& b = p.box;
   const bool conduct = p.alpha_u > 0;
   const double s = sigma(K);
@@ -535,6 +573,9 @@ std::int64_t force_impl(const ForceParams& p, const TreeView& tree, std::int64_t
         const double Hi = H_s[i], Ai = A_s[i], ci = c_s[i], rhoi = rho_s[i], bi = bal_s[i], ai = alpha_s[i];
         const double ui = u_s[i];
         const double Hinv_i = 1.0 / Hi;
+        // DISPH: 1 / u_i, gradh_i and P_i = (gamma - 1) q_i = (gamma - 1)^2 u_i^2 / A_i (A = P / q_hat^2)
+        const double inv_ui = Disph ? 1.0 / ui : 0.0, gi = Disph ? gradh_s[i] : 0.0;
+        const double Pi_disph = Disph ? p.gm1 * p.gm1 * ui * ui / Ai : 0.0;
         double ax = 0, ay = 0, az = 0, du = 0, vs = 2.0 * ci;
         candidate_r2(b, cand, x);
         const double Hi2 = Hi * Hi;
@@ -560,10 +601,21 @@ std::int64_t force_impl(const ForceParams& p, const TreeView& tree, std::int64_t
                        vz = vi[2] - vel_s[3 * j + 2];
           const double w = (vx * dx + vy * dy + vz * dz) * rinv;  // v_ij . r_ij / r
           const double mj = mass_s[j];
-          // grad-h pressure term: -m_j (A_i F_i + A_j F_j) r_hat (SH02 eq. 7)
-          double fr = -mj * (Ai * Fi + A_s[j] * Fj);
-          // du_i/dt = A_i sum_j m_j v_ij . r_hat F_i (Price 2012 eq. 40 with omega)
-          du += mj * Ai * Fi * w;
+          double fr;
+          if constexpr (Disph) {
+            // DISPH (Saitoh & Makino 2013 eqs. 17-18; grad-h term as Hopkins 2013 eqs. 7-9, h from the mass
+            // density): -m_j [A_i (u_j/u_i - gradh_i) F_i + A_j (u_i/u_j - gradh_j) F_j] r_hat, A = P / q_hat^2
+            const double uj = u_s[j];
+            const double ei = uj * inv_ui - gi, ej = ui / uj - gradh_s[j];
+            fr = -mj * (Ai * ei * Fi + A_s[j] * ej * Fj);
+            // du_i/dt = A_i sum_j m_j (u_j/u_i - gradh_i) v_ij . r_hat F_i
+            du += mj * Ai * ei * Fi * w;
+          } else {
+            // grad-h pressure term: -m_j (A_i F_i + A_j F_j) r_hat (SH02 eq. 7)
+            fr = -mj * (Ai * Fi + A_s[j] * Fj);
+            // du_i/dt = A_i sum_j m_j v_ij . r_hat F_i (Price 2012 eq. 40 with omega)
+            du += mj * Ai * Fi * w;
+          }
           double sig = ci + c_s[j];
           if (w < 0) {
             sig -= 3.0 * w;  // Monaghan 1997 signal velocity
@@ -580,9 +632,12 @@ std::int64_t force_impl(const ForceParams& p, const TreeView& tree, std::int64_t
             // signal velocity v_u = sqrt(|P_i - P_j| / rho_bar) (Price 2008), or |v_ij . r_hat| (Wadsley et al. 2008),
             // zero in hydrostatic equilibrium; antisymmetric in (i, j), so sum m du/dt is unchanged
             const double rho_bar = 0.5 * (rhoi + rho_s[j]);
-            const double vu = p.conduct_pressure
-                                  ? std::sqrt(std::fabs(p.gm1 * (rhoi * ui - rho_s[j] * u_s[j])) / rho_bar)
-                                  : std::fabs(w);
+            double dP = 0;  // P_i - P_j of the formulation
+            if (p.conduct_pressure) {
+              if constexpr (Disph) dP = Pi_disph - p.gm1 * p.gm1 * u_s[j] * u_s[j] / A_s[j];
+              else dP = p.gm1 * (rhoi * ui - rho_s[j] * u_s[j]);
+            }
+            const double vu = p.conduct_pressure ? std::sqrt(std::fabs(dP) / rho_bar) : std::fabs(w);
             du += mj * p.alpha_u * vu * (ui - u_s[j]) * (0.5 * (Fi + Fj)) / rho_bar;
           }
           if (sig > vs) vs = sig;
@@ -601,24 +656,37 @@ std::int64_t force_impl(const ForceParams& p, const TreeView& tree, std::int64_t
   return pairs;
 }
 
+template <bool Disph>
+std::int64_t force_formulation(const ForceParams& p, const TreeView& tree, std::int64_t m,
+                               const std::int64_t* tslot, const double* pos_s, const double* vel_s,
+                               const double* mass_s, const double* H_s, const double* rho_s,
+                               const double* A_s, const double* c_s, const double* bal_s, const double* alpha_s,
+                               const double* u_s, const double* gradh_s, double* acc, double* dudt, double* vsig) {
+  switch (p.kernel) {  // one instantiation per kernel: no switch in the pair loop
+    case Kernel::cubic:
+      return force_impl<Kernel::cubic, Disph>(p, tree, m, tslot, pos_s, vel_s, mass_s, H_s, rho_s, A_s, c_s,
+                                              bal_s, alpha_s, u_s, gradh_s, acc, dudt, vsig);
+    case Kernel::wendland_c2:
+      return force_impl<Kernel::wendland_c2, Disph>(p, tree, m, tslot, pos_s, vel_s, mass_s, H_s, rho_s, A_s,
+                                                    c_s, bal_s, alpha_s, u_s, gradh_s, acc, dudt, vsig);
+    default:
+      return force_impl<Kernel::wendland_c4, Disph>(p, tree, m, tslot, pos_s, vel_s, mass_s, H_s, rho_s, A_s,
+                                                    c_s, bal_s, alpha_s, u_s, gradh_s, acc, dudt, vsig);
+  }
+}
+
 }  // namespace
 
 std::int64_t force(const ForceParams& p, const TreeView& tree, std::int64_t m,
                    const std::int64_t* tslot, const double* pos_s, const double* vel_s,
                    const double* mass_s, const double* H_s, const double* rho_s,
                    const double* A_s, const double* c_s, const double* bal_s, const double* alpha_s,
-                   const double* u_s, double* acc, double* dudt, double* vsig) {
-  switch (p.kernel) {  // one instantiation per kernel: no switch in the pair loop
-    case Kernel::cubic:
-      return force_impl<Kernel::cubic>(p, tree, m, tslot, pos_s, vel_s, mass_s, H_s, rho_s, A_s, c_s,
-                                       bal_s, alpha_s, u_s, acc, dudt, vsig);
-    case Kernel::wendland_c2:
-      return force_impl<Kernel::wendland_c2>(p, tree, m, tslot, pos_s, vel_s, mass_s, H_s, rho_s, A_s,
-                                             c_s, bal_s, alpha_s, u_s, acc, dudt, vsig);
-    default:
-      return force_impl<Kernel::wendland_c4>(p, tree, m, tslot, pos_s, vel_s, mass_s, H_s, rho_s, A_s,
-                                             c_s, bal_s, alpha_s, u_s, acc, dudt, vsig);
-  }
+                   const double* u_s, const double* gradh_s, double* acc, double* dudt, double* vsig) {
+  if (p.disph)
+    return force_formulation<true>(p, tree, m, tslot, pos_s, vel_s, mass_s, H_s, rho_s, A_s, c_s, bal_s,
+                                   alpha_s, u_s, gradh_s, acc, dudt, vsig);
+  return force_formulation<false>(p, tree, m, tslot, pos_s, vel_s, mass_s, H_s, rho_s, A_s, c_s, bal_s,
+                                  alpha_s, u_s, gradh_s, acc, dudt, vsig);
 }
 
 #if CODES_ISA_ID == CODES_ISA_SCALAR
@@ -627,8 +695,9 @@ std::int64_t predict(const PredictParams& p, std::int64_t n, const std::int64_t*
                      const double* t0, const double* x0, const double* v0, const double* a,
                      const double* u0, const double* dudt, const double* H0, const double* rho0,
                      const double* divv, const double* omega, const double* bal, const double* alpha,
-                     double* pos_s, double* vel_s, double* u_s, double* H_s, double* rho_s, double* A_s,
-                     double* c_s, double* bal_s, double* alpha_s) {
+                     const double* q0, const double* gradh, double* pos_s, double* vel_s, double* u_s,
+                     double* H_s, double* rho_s, double* A_s, double* c_s, double* bal_s, double* alpha_s,
+                     double* gradh_s) {
   std::int64_t bad = n;
   const double gm1 = p.gamma - 1.0;
 #if defined(CODES_HAVE_OPENMP)
@@ -663,7 +732,13 @@ std::int64_t predict(const PredictParams& p, std::int64_t n, const std::int64_t*
     u_s[k] = u;
     H_s[k] = H0[j] * std::exp(dv / 3.0);
     rho_s[k] = rho;
-    A_s[k] = P / (omega[j] * rho * rho);
+    if (p.disph) {
+      // DISPH: A = P / q_hat^2 = (gamma - 1) u^2 / q with q = q0 exp(-d divv) u / u0 (sph.hpp)
+      A_s[k] = gm1 * u * u0[j] / (q0[j] * std::exp(-dv));
+      gradh_s[k] = gradh[j];
+    } else {
+      A_s[k] = P / (omega[j] * rho * rho);
+    }
     c_s[k] = cs;
     bal_s[k] = bal[j];
     alpha_s[k] = alpha[j];
@@ -739,19 +814,20 @@ std::int64_t limiter_scatter(const Box& box, const TreeView& tree, std::int64_t 
 // Entry points of sph.hpp: the pair loops through the active set (kernels.hpp).
 std::int64_t density(const DensityParams& p, const TreeView& tree, std::int64_t m,
                      const std::int64_t* tslot, const double* pos_s, const double* vel_s,
-                     const double* mass_s, double* H_io, double* rho, double* omega,
-                     double* divv, double* curlv, std::int64_t* n_inside, int* status) {
-  return codes::active().sph_density(p, tree, m, tslot, pos_s, vel_s, mass_s, H_io, rho, omega, divv, curlv,
-                                     n_inside, status);
+                     const double* mass_s, const double* u_s, double* H_io, double* rho, double* omega,
+                     double* divv, double* curlv, std::int64_t* n_inside, int* status, double* q_out,
+                     double* gradh_out) {
+  return codes::active().sph_density(p, tree, m, tslot, pos_s, vel_s, mass_s, u_s, H_io, rho, omega, divv, curlv,
+                                     n_inside, status, q_out, gradh_out);
 }
 
 std::int64_t force(const ForceParams& p, const TreeView& tree, std::int64_t m,
                    const std::int64_t* tslot, const double* pos_s, const double* vel_s,
                    const double* mass_s, const double* H_s, const double* rho_s,
                    const double* A_s, const double* c_s, const double* bal_s, const double* alpha_s,
-                   const double* u_s, double* acc, double* dudt, double* vsig) {
+                   const double* u_s, const double* gradh_s, double* acc, double* dudt, double* vsig) {
   return codes::active().sph_force(p, tree, m, tslot, pos_s, vel_s, mass_s, H_s, rho_s, A_s, c_s, bal_s,
-                                   alpha_s, u_s, acc, dudt, vsig);
+                                   alpha_s, u_s, gradh_s, acc, dudt, vsig);
 }
 
 std::int64_t limiter_scatter(const Box& box, const TreeView& tree, std::int64_t m,
@@ -765,10 +841,11 @@ std::int64_t predict(const PredictParams& p, std::int64_t n, const std::int64_t*
                      const double* t0, const double* x0, const double* v0, const double* a,
                      const double* u0, const double* dudt, const double* H0, const double* rho0,
                      const double* divv, const double* omega, const double* bal, const double* alpha,
-                     double* pos_s, double* vel_s, double* u_s, double* H_s, double* rho_s, double* A_s,
-                     double* c_s, double* bal_s, double* alpha_s) {
-  return CODES_ISA::predict(p, n, order, t, t0, x0, v0, a, u0, dudt, H0, rho0, divv, omega, bal, alpha, pos_s,
-                            vel_s, u_s, H_s, rho_s, A_s, c_s, bal_s, alpha_s);
+                     const double* q0, const double* gradh, double* pos_s, double* vel_s, double* u_s,
+                     double* H_s, double* rho_s, double* A_s, double* c_s, double* bal_s, double* alpha_s,
+                     double* gradh_s) {
+  return CODES_ISA::predict(p, n, order, t, t0, x0, v0, a, u0, dudt, H0, rho0, divv, omega, bal, alpha, q0, gradh,
+                            pos_s, vel_s, u_s, H_s, rho_s, A_s, c_s, bal_s, alpha_s, gradh_s);
 }
 
 void node_hmax(std::int64_t n_nodes, const std::int64_t* begin, const std::int64_t* end,

@@ -42,6 +42,7 @@ struct DensityParams {
   std::int64_t max_ngb = 1024;  // more neighbours inside H than this is an error
   Box box;
   int threads = 0;
+  bool disph = false;      // also the DISPH energy density q and its grad-h term (Saitoh & Makino 2013)
 };
 
 // Status codes written per target by density() (0: fine).
@@ -56,11 +57,18 @@ constexpr int status_h_too_large = 3;  // H >= L/2 in a periodic box
 // Hernquist 2002 eq. 8), div v and |curl v| (Price 2012 eqs. 101-102 with
 // the omega factor) and the number of particles inside H (self included).
 // H_io holds the initial guesses on entry and the result on exit.
+// With p.disph also, at the converged H (H fixed by the mass density as above),
+// the energy density q_i = sum_j m_j u_j W_ij(H_i) (Saitoh & Makino 2013 eq. 16
+// with Z = (gamma - 1) m u: P_i = (gamma - 1) q_i) into q_out and its grad-h
+// term gradh_i = H_i (dq_i/dH_i) / (3 rho_i omega_i u_i) into gradh_out (Hopkins
+// 2013 eq. 9 with the number density as h's constraint; u_s > 0 needed); with
+// !p.disph u_s, q_out, gradh_out are not touched (may be nullptr).
 // Returns the number of pair evaluations done.
 std::int64_t density(const DensityParams& p, const TreeView& tree, std::int64_t m,
                      const std::int64_t* tslot, const double* pos_s, const double* vel_s,
-                     const double* mass_s, double* H_io, double* rho, double* omega,
-                     double* divv, double* curlv, std::int64_t* n_inside, int* status);
+                     const double* mass_s, const double* u_s, double* H_io, double* rho, double* omega,
+                     double* divv, double* curlv, std::int64_t* n_inside, int* status, double* q_out,
+                     double* gradh_out);
 
 struct ForceParams {
   Kernel kernel = Kernel::cubic;
@@ -69,6 +77,7 @@ struct ForceParams {
   double gm1 = 2.0 / 3.0;  // gamma - 1 of the ideal gas (P = gm1 rho u, for the pressure signal)
   Box box;
   int threads = 0;
+  bool disph = false;      // DISPH equations of motion (Saitoh & Makino 2013) instead of density-energy
 };
 
 // Force loop for targets tslot[0..m): pressure gradient of the grad-h
@@ -79,13 +88,17 @@ struct ForceParams {
 // artificial conductivity of u_s (Price 2008) with signal velocity sqrt(|P_i - P_j| / rho_bar)
 // or |v_ij . r_hat| (Wadsley et al. 2008). A_s = P / (omega rho^2), c_s = sound speed,
 // bal_s = Balsara factor.
+// With p.disph the pressure terms are DISPH's (Saitoh & Makino 2013 eqs. 17-18 with
+// the grad-h term of Hopkins 2013 eqs. 7-9): A_s = P / q_hat^2 with P = (gamma - 1) q,
+// q_hat = q / u, and the pair weights u_j / u_i - gradh_i (gradh_s as density() gives it);
+// the viscosity and conductivity are the same terms (their pressure signal with P = (gamma - 1) q).
 // Writes acc (m,3), dudt (m), vsig (m) = max_j (c_i + c_j - 3 min(w_ij, 0)).
 // Returns the number of pair evaluations done.
 std::int64_t force(const ForceParams& p, const TreeView& tree, std::int64_t m,
                    const std::int64_t* tslot, const double* pos_s, const double* vel_s,
                    const double* mass_s, const double* H_s, const double* rho_s,
                    const double* A_s, const double* c_s, const double* bal_s, const double* alpha_s,
-                   const double* u_s, double* acc, double* dudt, double* vsig);
+                   const double* u_s, const double* gradh_s, double* acc, double* dudt, double* vsig);
 
 struct PredictParams {
   Eos eos = Eos::ideal;
@@ -93,6 +106,7 @@ struct PredictParams {
   double c_iso = 1.0;
   Box box;
   int threads = 0;
+  bool disph = false;  // A from the DISPH energy density q0 (and gradh copied), not from rho0 and omega
 };
 
 // Predict every particle to time t (the drift of inactive particles, Saitoh & Makino 2010 sec. 3; ASURA's
@@ -101,14 +115,17 @@ struct PredictParams {
 //   u = u0 + dudt d, H = H0 exp(d divv / 3), rho = rho0 exp(-d divv),
 // written in slot order (slot k holds particle order[k]), with
 // A = P / (omega rho^2) and c from the equation of state and the Balsara
-// factor and viscosity alpha copied. Returns the first particle whose predicted u is negative or
-// not finite, or -1.
+// factor and viscosity alpha copied. With p.disph instead A = (gamma - 1) u^2 / q with
+// q = q0 exp(-d divv) u / u0 (the DISPH volume m u / q shrinks like 1 / rho) and gradh
+// copied into gradh_s (q0, gradh, gradh_s are not touched otherwise). Returns the first
+// particle whose predicted u is negative or not finite, or -1.
 std::int64_t predict(const PredictParams& p, std::int64_t n, const std::int64_t* order, double t,
                      const double* t0, const double* x0, const double* v0, const double* a,
                      const double* u0, const double* dudt, const double* H0, const double* rho0,
                      const double* divv, const double* omega, const double* bal, const double* alpha,
-                     double* pos_s, double* vel_s, double* u_s, double* H_s, double* rho_s,
-                     double* A_s, double* c_s, double* bal_s, double* alpha_s);
+                     const double* q0, const double* gradh, double* pos_s, double* vel_s, double* u_s,
+                     double* H_s, double* rho_s, double* A_s, double* c_s, double* bal_s, double* alpha_s,
+                     double* gradh_s);
 
 // Per-node maximum of H_s over the node's slots (leaves from their slots,
 // internal nodes from their children, in reverse pre-order).

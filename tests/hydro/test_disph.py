@@ -1,0 +1,165 @@
+"""DISPH (Saitoh & Makino 2013, ``formulation = "disph"``): the loops, conservation, Sod, the contact, FAST.
+
+The energy density q_i = sum_j m_j u_j W_ij(H_i) is the smoothed quantity and
+P_i = (gamma - 1) q_i; H stays defined by the mass density, so the grad-h term
+is Hopkins (2013) eq. 9's (docs/sph.md, "DISPH"). Checked here: the C++ loops
+against the brute-force NumPy twin on the same H (round-off), the exact pair
+conservation of momentum and energy, the uniform-u limit where DISPH *is*
+density-energy SPH, energy and momentum over a Sod tube and an Evrard collapse
+(FAST and Ind agreeing), Sod against the exact Riemann solution, and the
+contact discontinuity in pressure equilibrium: what DISPH exists for. The KH
+growth tests are tests/hydro/test_kh.py's.
+"""
+
+import numpy as np
+import pytest
+from helpers import tol
+
+from bridge.figures import sod_measures
+from bridge.scenes import evrard
+from bridge.scenes.sod import l1_errors, run_tube
+from codes import Particles
+from codes.errors import ParameterError, ParticleError
+from codes.hydro import SPH, disph_numpy, force_numpy
+from codes.ic import lattice, smoothing_guess
+
+
+def random_gas(rng, n, box, u=None):
+    pos = rng.uniform(0.0, 1.0, (n, 3)) * (box if box is not None else 1.0)
+    m = np.full(n, 1.0 / n)
+    return Particles(n, fields=("u", "h"), mass=m, position=pos, velocity=rng.normal(0, 0.3, (n, 3)),
+                     u=rng.uniform(0.5, 1.5, n) if u is None else np.full(n, u), h=smoothing_guess(m, 1.0, 32))
+
+
+def started(rng, kernel="cubic", box=None, u=None, **params):
+    """A random gas of 400 particles with its density and forces evaluated at t = 0."""
+    code = SPH(timestep=0.1, kernel=kernel, n_neighbours=40.0, h_tolerance=1e-12, box=box, threads=2, **params)
+    code.particles.add_particles(random_gas(rng, 400, None if box is None else np.array(box), u))
+    code._ensure_state()
+    return code
+
+
+TERMS = {"conductivity": 0.7, "viscosity_switch": "morris-monaghan"}
+CASES = [(k, b, {}) for k in ("cubic", "wendland_c2", "wendland_c4") for b in (None, (1.0, 1.0, 1.0))]
+CASES += [("cubic", b, {**TERMS, "conductivity_signal": s}) for b in (None, (1.0, 1.0, 1.0))
+          for s in ("pressure", "velocity")]
+
+
+@pytest.mark.parametrize("kernel,box,terms", CASES)
+def test_loops_match_the_brute_force_twin_and_conserve_momentum_and_energy_per_pair(rng, kernel, box, terms):
+    code = started(rng, kernel, box, formulation="disph", **terms)
+    x, v, m, u = code._x0, code._v0, code._mass, code._u0
+    L = None if box is None else np.array(box)
+    # the twin on the code's own H: only the summation order differs
+    q, gradh = disph_numpy(x, m, u, code._H0, code._rho0, code._omega, kernel, L)
+    assert np.max(np.abs(code._q0 / q - 1)) < tol("disph.twin_rel")
+    assert np.max(np.abs(code._gradh - gradh)) < tol("disph.twin_rel") * np.abs(gradh).max()
+    assert gradh.std() > 0.1  # u varies by 3x between neighbours: the grad-h term is far from uniform
+    A = (code.parameters.gamma - 1) * u * u / q
+    acc, dudt, vsig = force_numpy(x, v, m, code._H0, code._rho0, A, code._eos.sound_speed(u), code._bal, kernel,
+                                  code._alpha, L, u=u, alpha_u=code._alpha_u,
+                                  signal=code.parameters.conductivity_signal, gamma=code.parameters.gamma,
+                                  gradh=gradh)
+    assert np.max(np.abs(code._a - acc)) < tol("disph.twin_rel") * np.sqrt(np.mean(acc**2))
+    assert np.max(np.abs(code._dudt - dudt)) < tol("disph.twin_rel") * np.sqrt(np.mean(dudt**2))
+    assert np.allclose(code._vsig, vsig, rtol=tol("disph.twin_rel"))
+    # sum m a = 0 (pair antisymmetry) and sum m (v . a + du/dt) = 0 (the DISPH pair terms' energy) to round-off
+    assert np.abs((m[:, None] * code._a).sum(0)).max() < 1e-10 * np.sum(m * np.linalg.norm(code._a, axis=1))
+    power = np.sum(m * (np.einsum("ij,ij->i", v, code._a) + code._dudt))
+    assert abs(power) < 1e-10 * np.sum(m * np.abs(code._dudt))
+
+
+@pytest.mark.parametrize("box", [None, (1.0, 1.0, 1.0)])
+def test_with_uniform_u_disph_is_density_energy_sph(box):
+    # u_j = u_i: q = u rho, gradh = (omega - 1) / omega, so A (1 - gradh) = P / (omega rho^2): the same forces
+    # (SM13: the formulations differ only where u varies between neighbours)
+    a, b = (started(np.random.default_rng(7), box=box, u=1.3, formulation=f)
+            for f in ("density-energy", "disph"))
+    assert np.allclose(b._q0, 1.3 * a._rho0, rtol=1e-13)
+    assert np.max(np.abs(b._a - a._a)) < tol("disph.twin_rel") * np.sqrt(np.mean(a._a**2))
+    assert np.max(np.abs(b._dudt - a._dudt)) < tol("disph.twin_rel") * np.sqrt(np.mean(a._dudt**2))
+
+
+def test_sod_against_the_exact_solution_conserving_energy_and_momentum():
+    errs = []
+    for n in (16, 24):
+        code, x0, e0 = run_tube(n, 1.4, formulation="disph")
+        errs.append(l1_errors(code, x0, 1.4))
+        assert abs(code.kinetic() + code.thermal() - e0) / e0 < tol("sph.energy_sod")
+        m, v = code.particles.raw("mass"), code.particles.raw("velocity")
+        # the tube starts at rest: sum m v stays zero to the block steps' integration error
+        assert np.abs((m[:, None] * v).sum(0)).max() < tol("disph.momentum_sod") * np.sum(m * np.abs(v[:, 0]))
+    l1_rho, l1_v, l1_p = errs[-1]
+    assert l1_rho < tol("sph.sod_l1_rho") and l1_v < tol("sph.sod_l1_v") and l1_p < tol("sph.sod_l1_p")
+    assert errs[1][0] < tol("sph.sod_l1_fall") * errs[0][0]
+    assert errs[1][2] < tol("sph.sod_l1_fall") * errs[0][2]
+
+
+def _sod_blip(**params):
+    # the contact blip of the Sod figure (bridge/figures.sod_measures): largest |P - p*| / p* binned near the contact
+    code, x0, _ = run_tube(24, 1.4, **params)
+    pr = code.particles
+    x, rho, u = pr.raw("position")[:, 0], pr.raw("rho"), pr.raw("u")
+    return sod_measures(x, rho, pr.raw("velocity")[:, 0], 0.4 * rho * u, pr.raw("h"), 0.2, x0)["contact_blip"]
+
+
+def test_disph_cuts_the_sod_contact_blip():
+    blip0, blip = _sod_blip(), _sod_blip(formulation="disph")
+    assert blip0 > tol("disph.sod_blip_standard_min")
+    assert blip < tol("disph.sod_blip_24")
+    assert blip < tol("disph.sod_blip_vs_standard") * blip0
+
+
+def _contact(formulation, t):
+    # a contact at rest in pressure equilibrium, density 1 | 1/8 (P = 1 both sides, gamma 5/3)
+    code, _, _ = run_tube(16, 5 / 3, left=(1.0, 1.0, 0.0), right=(0.125, 1.0, 0.0), t_end=t,
+                          formulation=formulation)
+    pr = code.particles
+    P = (5 / 3 - 1) * pr.raw("rho") * pr.raw("u")  # the formulation's own pressure (docs/sph.md)
+    return np.abs(P - 1).max(), np.abs(pr.raw("velocity")).max() / np.sqrt(5 / 3)
+
+
+def test_disph_removes_the_pressure_blip_of_a_contact_in_equilibrium():
+    # standard SPH's smoothed density against a sharp u makes P jump at the contact (the blip that
+    # drives spurious motion and the KH "surface tension"); DISPH's smoothed P = (gamma - 1) sum m u W
+    # is continuous there, up to the lattices' own partition-of-unity error at the joint
+    blip_std, _ = _contact("density-energy", 0.0)
+    blip, _ = _contact("disph", 0.0)
+    assert blip_std > tol("disph.contact_blip_standard_min")
+    assert blip < tol("disph.contact_blip_ratio") * blip_std
+    # and the spurious motion it drives afterwards is smaller
+    _, v_std = _contact("density-energy", 0.3)
+    _, v = _contact("disph", 0.3)
+    assert v < tol("disph.contact_v_ratio") * v_std
+
+
+def test_evrard_collapse_under_fast_conserves_energy_and_agrees_with_ind():
+    # N = 400 through the bounce (t = 0.8): FAST drives the DISPH code through the unchanged interface
+    rho = {}
+    for integrator in ("fast", "ind"):
+        system, gas, _ = evrard.build("evrard", 400, integrator, sph={"formulation": "disph"})
+        e0 = system.energy()["total"]
+        system.evolve(0.8)
+        assert abs(system.energy()["total"] / e0 - 1) < tol("disph.evrard_energy_400")
+        m, v = gas.masses, gas.velocities
+        assert np.abs((m[:, None] * v).sum(0)).max() < tol("disph.evrard_momentum") * np.sum(m * np.linalg.norm(v, axis=1))
+        rho[integrator] = gas.particles.raw("rho").copy()
+    assert np.median(np.abs(np.log10(rho["fast"] / rho["ind"]))) < tol("disph.evrard_fast_ind_dex")
+
+
+def test_bad_uses_are_refused_naming_the_fix():
+    with pytest.raises(ParameterError, match=r"formulation = 'disph' needs eos = 'ideal'"):
+        code = SPH(timestep=0.1, formulation="disph", eos="isothermal", sound_speed=1.0)
+        code.particles.add_particles(lattice((6, 6, 6), 1 / 6, u=1.0))
+        code.evolve_model(0.0)
+    code = SPH(timestep=0.1, formulation="disph", box=(1.0, 1.0, 1.0))
+    p = lattice((6, 6, 6), 1 / 6, u=1.0)
+    p.raw("u")[3] = 0.0
+    with pytest.raises(ParticleError, match=r"particle 3 has u = 0.0; formulation 'disph' .* must be > 0"):
+        code.particles.add_particles(p)
+    code = SPH(timestep=0.1, box=(1.0, 1.0, 1.0))
+    code.particles.add_particles(lattice((6, 6, 6), 1 / 6, u=1.0))
+    code.evolve_model(0.0)
+    code.parameters.formulation = "disph"
+    with pytest.raises(ParameterError, match=r"state was built with 'density-energy'"):
+        code.evolve_model(0.1)
