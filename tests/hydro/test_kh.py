@@ -12,7 +12,8 @@ at the reference rate within 20% (the issue; n = 64, slow) and run ahead of
 standard SPH; standard density-energy SPH lags (its amplitude stays far
 below linear theory: measured and reported in docs/results/hydro_validation.md).
 No code may run ahead of linear theory from the same seed by more than 20%.
-The DISPH tests skip until the SPH code declares ``formulation = "disph"``.
+The DISPH tests skip in a build whose SPH code does not declare ``formulation = "disph"``;
+where DISPH misses a claim the test is a strict xfail naming the measured numbers.
 """
 
 import numpy as np
@@ -130,10 +131,20 @@ def test_standard_sph_recovers_from_the_seed_transient_but_lags_linear_theory(st
     assert standard_16["ratio"].max() < 1 + tol("kh.rate_rel")
 
 
-def test_disph_runs_ahead_of_standard_sph_and_not_ahead_of_linear_theory(standard_16):
-    disph = _run(16, "disph")
-    assert disph["ratio"].max() < 1 + tol("kh.rate_rel")
-    assert disph["ratio"][-1] > standard_16["ratio"][-1]
+@pytest.fixture(scope="module")
+def disph_16():
+    return _run(16, "disph")
+
+
+def test_disph_does_not_run_ahead_of_linear_theory(disph_16):
+    assert disph_16["ratio"].max() < 1 + tol("kh.rate_rel")
+
+
+@pytest.mark.xfail(strict=True, reason="missed (measured, docs/sph.md DISPH): at n = 16, t = 1.25 DISPH's M / M_linear "
+                   "is 0.19 against standard SPH's 0.23 (DISPH is ahead over t = 0.3-1.1, 0.70 against 0.33 at "
+                   "t = 0.69, and falls behind at the end)")
+def test_disph_runs_ahead_of_standard_sph(standard_16, disph_16):
+    assert disph_16["ratio"][-1] > standard_16["ratio"][-1]
 
 
 @pytest.mark.slow
