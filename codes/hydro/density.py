@@ -15,7 +15,7 @@ Same equations as codes/_native/src/sph.cpp (docs/sph.md):
   v_u = sqrt(|P_i - P_j| / rho_bar) (Price 2008) or |w_ij| (Wadsley et al. 2008);
 * DISPH (Saitoh & Makino 2013), H still from the mass density: q_i = sum_j m_j u_j W_ij(H_i),
   P_i = (gamma - 1) q_i, gradh_i = H_i (dq_i/dH_i) / (3 rho_i omega_i u_i) (the grad-h term of
-  Hopkins 2013 eq. 9 over u_i), A_i = P_i / q_hat_i^2 with q_hat_i = q_i / u_i, and in the force
+  Hopkins 2013's f_ij over u_i; docs/sph.md, DISPH), A_i = P_i / q_hat_i^2 with q_hat_i = q_i / u_i, and in the force
   A_i F_i -> A_i (u_j/u_i - gradh_i) F_i, A_j F_j -> A_j (u_i/u_j - gradh_j) F_j in a and du/dt
   (viscosity and conductivity unchanged but for P = (gamma - 1) q in the conductivity's signal).
 

@@ -9,7 +9,8 @@ of the shared integer timeline:
   Price 2012 eqs. 39-40), which conserve energy to the integrator's accuracy,
   or (``formulation = "disph"``) density-independent SPH with the energy
   density q = sum_j m_j u_j W_ij as the smoothed quantity (Saitoh & Makino 2013;
-  its grad-h term as Hopkins 2013 eqs. 7-9), ideal gas only;
+  its grad-h term from Hopkins 2013's general Lagrangian form, derived in
+  docs/sph.md), ideal gas only;
 * signal-velocity artificial viscosity (Monaghan 1997; Springel 2005 eq. 14)
   with the Balsara (1995) switch;
 * cubic spline, Wendland C2 and C4 kernels (Dehnen & Aly 2012), support H = 2h;
@@ -96,7 +97,7 @@ class _Step:
     rho: np.ndarray | None = None
     omega: np.ndarray | None = None
     q: np.ndarray | None = None  # DISPH energy density (Saitoh & Makino 2013); None for density-energy
-    gradh: np.ndarray | None = None  # its grad-h term (Hopkins 2013 eq. 9 over u_i)
+    gradh: np.ndarray | None = None  # its grad-h term H dq/dH / (3 rho Omega u) (docs/sph.md, DISPH)
     divv: np.ndarray | None = None
     curl: np.ndarray | None = None
     bal: np.ndarray | None = None

@@ -79,7 +79,7 @@ STATE: tuple[StateField, ...] = (
     _p("omega", DIMENSIONLESS, "grad-h term Omega at t0f (SH02 eq. 8)"),
     _p("q0", ENERGY_DENSITY, "DISPH energy density q = P / (gamma - 1) at t0f (Saitoh & Makino 2013; 1 for "
        "formulation 'density-energy')"),
-    _p("gradh", DIMENSIONLESS, "DISPH grad-h term H dq/dH / (3 rho Omega u) at t0f (Hopkins 2013 eq. 9; 0 for "
+    _p("gradh", DIMENSIONLESS, "DISPH grad-h term H dq/dH / (3 rho Omega u) at t0f (docs/sph.md, DISPH; 0 for "
        "formulation 'density-energy')"),
     _p("divv", RATE, "div v at t0f (Price 2012 eq. 101)"),
     _p("curl", RATE, "magnitude of curl v at t0f (Price 2012 eq. 102)"),

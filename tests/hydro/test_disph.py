@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 from helpers import tol
 
+from bridge.bench.sph import _best, _setup
 from bridge.figures import sod_measures
 from bridge.scenes import evrard
 from bridge.scenes.sod import l1_errors, run_tube
@@ -163,3 +164,15 @@ def test_bad_uses_are_refused_naming_the_fix():
     code.parameters.formulation = "disph"
     with pytest.raises(ParameterError, match=r"state was built with 'density-energy'"):
         code.evolve_model(0.1)
+
+
+def test_a_full_step_does_the_same_pair_work_as_density_energy():
+    # H comes from the mass density in both formulations, so the walks and their pair counts are the same;
+    # DISPH adds per pair one u-weighted kernel sum (density) and two weights (force)
+    work = []
+    for formulation in ("density-energy", "disph"):
+        code = _setup(16, 1, seed=7, formulation=formulation)
+        code.particles.u = 1.0 + 0.5 * np.sin(2 * np.pi * code.particles.raw("position")[:, 0])
+        code.evolve_model(0.0)
+        work.append(_best(code, np.arange(16**3, dtype=np.int64), 1)["interactions"])
+    assert work[0] == work[1] > 0

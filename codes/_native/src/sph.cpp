@@ -465,7 +465,7 @@ std::int64_t density_impl(const DensityParams& p, const TreeView& tree, std::int
       status[t] = st;
       if constexpr (Disph) {
         // P_i = (gamma - 1) q_i (Saitoh & Makino 2013 sec. 2); the grad-h term of the q estimate with
-        // H fixed by the mass density (Hopkins 2013 eq. 9): gradh_i = H dq/dH / (3 rho omega u_i)
+        // H fixed by the mass density (Hopkins 2013's f_ij; docs/sph.md, DISPH): gradh_i = H dq/dH / (3 rho omega u_i)
         const double H3 = Hinv * Hinv * Hinv;
         q_out[t] = q * s * H3;
         gradh_out[t] = dq * s * H3 / (3.0 * rho * omega * u_s[i]);
@@ -603,7 +603,7 @@ std::int64_t force_impl(const ForceParams& p, const TreeView& tree, std::int64_t
           const double mj = mass_s[j];
           double fr;
           if constexpr (Disph) {
-            // DISPH (Saitoh & Makino 2013 eqs. 17-18; grad-h term as Hopkins 2013 eqs. 7-9, h from the mass
+            // DISPH (Saitoh & Makino 2013; grad-h term of Hopkins 2013's general form, h from the mass
             // density): -m_j [A_i (u_j/u_i - gradh_i) F_i + A_j (u_i/u_j - gradh_j) F_j] r_hat, A = P / q_hat^2
             const double uj = u_s[j];
             const double ei = uj * inv_ui - gi, ej = ui / uj - gradh_s[j];

@@ -58,10 +58,10 @@ constexpr int status_h_too_large = 3;  // H >= L/2 in a periodic box
 // the omega factor) and the number of particles inside H (self included).
 // H_io holds the initial guesses on entry and the result on exit.
 // With p.disph also, at the converged H (H fixed by the mass density as above),
-// the energy density q_i = sum_j m_j u_j W_ij(H_i) (Saitoh & Makino 2013 eq. 16
+// the energy density q_i = sum_j m_j u_j W_ij(H_i) (Saitoh & Makino 2013
 // with Z = (gamma - 1) m u: P_i = (gamma - 1) q_i) into q_out and its grad-h
 // term gradh_i = H_i (dq_i/dH_i) / (3 rho_i omega_i u_i) into gradh_out (Hopkins
-// 2013 eq. 9 with the number density as h's constraint; u_s > 0 needed); with
+// 2013's f_ij with the mass density as h's constraint, docs/sph.md; u_s > 0 needed); with
 // !p.disph u_s, q_out, gradh_out are not touched (may be nullptr).
 // Returns the number of pair evaluations done.
 std::int64_t density(const DensityParams& p, const TreeView& tree, std::int64_t m,
@@ -88,8 +88,8 @@ struct ForceParams {
 // artificial conductivity of u_s (Price 2008) with signal velocity sqrt(|P_i - P_j| / rho_bar)
 // or |v_ij . r_hat| (Wadsley et al. 2008). A_s = P / (omega rho^2), c_s = sound speed,
 // bal_s = Balsara factor.
-// With p.disph the pressure terms are DISPH's (Saitoh & Makino 2013 eqs. 17-18 with
-// the grad-h term of Hopkins 2013 eqs. 7-9): A_s = P / q_hat^2 with P = (gamma - 1) q,
+// With p.disph the pressure terms are DISPH's (Saitoh & Makino 2013 with
+// the grad-h term of Hopkins 2013's general form; derived in docs/sph.md): A_s = P / q_hat^2 with P = (gamma - 1) q,
 // q_hat = q / u, and the pair weights u_j / u_i - gradh_i (gradh_s as density() gives it);
 // the viscosity and conductivity are the same terms (their pressure signal with P = (gamma - 1) q).
 // Writes acc (m,3), dudt (m), vsig (m) = max_j (c_i + c_j - 3 min(w_ij, 0)).
