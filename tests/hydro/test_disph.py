@@ -96,9 +96,9 @@ def test_sod_against_the_exact_solution_conserving_energy_and_momentum():
     assert errs[1][2] < tol("sph.sod_l1_fall") * errs[0][2]
 
 
-def _sod_blip(**params):
+def _sod_blip(n_left=24, **params):
     # the contact blip of the Sod figure (bridge/figures.sod_measures): largest |P - p*| / p* binned near the contact
-    code, x0, _ = run_tube(24, 1.4, **params)
+    code, x0, _ = run_tube(n_left, 1.4, **params)
     pr = code.particles
     x, rho, u = pr.raw("position")[:, 0], pr.raw("rho"), pr.raw("u")
     return sod_measures(x, rho, pr.raw("velocity")[:, 0], 0.4 * rho * u, pr.raw("h"), 0.2, x0)["contact_blip"]
@@ -176,3 +176,16 @@ def test_a_full_step_does_the_same_pair_work_as_density_energy():
         code.evolve_model(0.0)
         work.append(_best(code, np.arange(16**3, dtype=np.int64), 1)["interactions"])
     assert work[0] == work[1] > 0
+
+
+@pytest.mark.slow
+def test_disph_sod_contact_at_n_left_48():
+    code, x0, e0 = run_tube(48, 1.4, formulation="disph")
+    assert abs(code.kinetic() + code.thermal() - e0) / e0 < tol("sph.energy_sod")
+    l1 = l1_errors(code, x0, 1.4)
+    assert l1[0] < tol("disph.sod_l1_rho_48") and l1[1] < tol("disph.sod_l1_v_48") and l1[2] < tol("disph.sod_l1_p_48")
+    pr = code.particles
+    x, rho, u = pr.raw("position")[:, 0], pr.raw("rho"), pr.raw("u")
+    blip = sod_measures(x, rho, pr.raw("velocity")[:, 0], 0.4 * rho * u, pr.raw("h"), 0.2, x0)["contact_blip"]
+    assert blip < tol("disph.sod_blip_48")
+    assert blip < tol("disph.sod_blip_48_vs_standard") * _sod_blip(48)
