@@ -11,6 +11,8 @@ contact discontinuity in pressure equilibrium: what DISPH exists for. The KH
 growth tests are tests/hydro/test_kh.py's.
 """
 
+import functools
+
 import numpy as np
 import pytest
 from helpers import tol
@@ -81,10 +83,16 @@ def test_with_uniform_u_disph_is_density_energy_sph(box):
     assert np.max(np.abs(b._dudt - a._dudt)) < tol("disph.twin_rel") * np.sqrt(np.mean(a._dudt**2))
 
 
+@functools.lru_cache(maxsize=4)
+def _tube(n_left, formulation):
+    """The Sod tube at t = 0.2 (shared between the tests below; read only)."""
+    return run_tube(n_left, 1.4, formulation=formulation)
+
+
 def test_sod_against_the_exact_solution_conserving_energy_and_momentum():
     errs = []
     for n in (16, 24):
-        code, x0, e0 = run_tube(n, 1.4, formulation="disph")
+        code, x0, e0 = _tube(n, "disph")
         errs.append(l1_errors(code, x0, 1.4))
         assert abs(code.kinetic() + code.thermal() - e0) / e0 < tol("sph.energy_sod")
         m, v = code.particles.raw("mass"), code.particles.raw("velocity")
@@ -96,16 +104,15 @@ def test_sod_against_the_exact_solution_conserving_energy_and_momentum():
     assert errs[1][2] < tol("sph.sod_l1_fall") * errs[0][2]
 
 
-def _sod_blip(n_left=24, **params):
+def _sod_blip(code, x0):
     # the contact blip of the Sod figure (bridge/figures.sod_measures): largest |P - p*| / p* binned near the contact
-    code, x0, _ = run_tube(n_left, 1.4, **params)
     pr = code.particles
     x, rho, u = pr.raw("position")[:, 0], pr.raw("rho"), pr.raw("u")
     return sod_measures(x, rho, pr.raw("velocity")[:, 0], 0.4 * rho * u, pr.raw("h"), 0.2, x0)["contact_blip"]
 
 
 def test_disph_cuts_the_sod_contact_blip():
-    blip0, blip = _sod_blip(), _sod_blip(formulation="disph")
+    blip0, blip = (_sod_blip(*_tube(24, f)[:2]) for f in ("density-energy", "disph"))
     assert blip0 > tol("disph.sod_blip_standard_min")
     assert blip < tol("disph.sod_blip_24")
     assert blip < tol("disph.sod_blip_vs_standard") * blip0
@@ -184,8 +191,6 @@ def test_disph_sod_contact_at_n_left_48():
     assert abs(code.kinetic() + code.thermal() - e0) / e0 < tol("sph.energy_sod")
     l1 = l1_errors(code, x0, 1.4)
     assert l1[0] < tol("disph.sod_l1_rho_48") and l1[1] < tol("disph.sod_l1_v_48") and l1[2] < tol("disph.sod_l1_p_48")
-    pr = code.particles
-    x, rho, u = pr.raw("position")[:, 0], pr.raw("rho"), pr.raw("u")
-    blip = sod_measures(x, rho, pr.raw("velocity")[:, 0], 0.4 * rho * u, pr.raw("h"), 0.2, x0)["contact_blip"]
+    blip = _sod_blip(code, x0)
     assert blip < tol("disph.sod_blip_48")
-    assert blip < tol("disph.sod_blip_48_vs_standard") * _sod_blip(48)
+    assert blip < tol("disph.sod_blip_48_vs_standard") * _sod_blip(*run_tube(48, 1.4)[:2])
