@@ -464,7 +464,7 @@ std::int64_t density_impl(const DensityParams& p, const TreeView& tree, std::int
       n_inside[t] = count;
       status[t] = st;
       if constexpr (Disph) {
-        // P_i = (gamma - 1) q_i (Saitoh & Makino 2013 sec. 2); the grad-h term of the q estimate with
+        // P_i = (gamma - 1) q_i (Saitoh & Makino 2013); the grad-h term of the q estimate with
         // H fixed by the mass density (Hopkins 2013's f_ij; docs/sph.md, DISPH): gradh_i = H dq/dH / (3 rho omega u_i)
         const double H3 = Hinv * Hinv * Hinv;
         q_out[t] = q * s * H3;
