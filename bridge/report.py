@@ -40,6 +40,8 @@ import time
 
 import numpy as np
 
+from codes.errors import ParticleError, TimeError
+
 from .bench.machine import machine_line, pyplot
 from .scenes import SCENES
 
@@ -314,10 +316,14 @@ def sweep_hydro(scene: str, resolutions=None, variants=None, t_end: float | None
             continue
         for res in resolutions:
             walls, out = [], None
-            for _ in range(repeats):
-                t0 = time.perf_counter()
-                out = case["run"](res, params, t_end)
-                walls.append(time.perf_counter() - t0)
+            try:
+                for _ in range(repeats):
+                    t0 = time.perf_counter()
+                    out = case["run"](res, params, t_end)
+                    walls.append(time.perf_counter() - t0)
+            except (ParticleError, TimeError) as err:  # a variant this scene breaks (DISPH in the Sedov blast)
+                unavailable[name] = f"stopped at resolution {res} with \"{err}\", so its larger runs were left out"
+                break
             rows.append({"variant": name, "resolution": res, **out, "wall": statistics.median(walls),
                          "wall_min": min(walls), "wall_max": max(walls)})
     return {"scene": scene, "kind": "hydro", "t_end": t_end, "resolutions": list(resolutions), "repeats": repeats,

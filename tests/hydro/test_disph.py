@@ -19,6 +19,7 @@ from helpers import tol
 
 from bridge.bench.sph import _best, _setup
 from bridge.figures import sod_measures
+from bridge.report import sweep_hydro
 from bridge.scenes import evrard
 from bridge.scenes.sod import l1_errors, run_tube
 from codes import Particles
@@ -194,3 +195,13 @@ def test_disph_sod_contact_at_n_left_48():
     blip = _sod_blip(code, x0)
     assert blip < tol("disph.sod_blip_48")
     assert blip < tol("disph.sod_blip_48_vs_standard") * _sod_blip(*run_tube(48, 1.4)[:2])
+
+
+def test_the_sedov_point_explosion_stops_disph_and_the_hydro_report_records_it():
+    # a known limit (docs/sph.md, "DISPH: what it does"): u jumps by orders of magnitude between the blast's
+    # kernel and the cold gas and the cold particles next to it go bad (here: u < 0 after a step; at 16^3 a
+    # step underflow); `python -m bridge report sedov` records the variant as stopped instead of failing.
+    # If DISPH ever runs this blast, this test fails: then measure it and update the docs.
+    rep = sweep_hydro("sedov", (12,), ["density-energy", "disph"], repeats=1)
+    assert [r["variant"] for r in rep["rows"]] == ["density-energy"]
+    assert rep["unavailable"]["disph"].startswith('stopped at resolution 12 with "sph: particle')
