@@ -140,7 +140,7 @@ def test_disph_does_not_run_ahead_of_linear_theory(disph_16):
     assert disph_16["ratio"].max() < 1 + tol("kh.rate_rel")
 
 
-@pytest.mark.xfail(strict=True, reason="missed (measured, docs/sph.md DISPH): at n = 16, t = 1.25 DISPH's M / M_linear "
+@pytest.mark.xfail(strict=True, reason="missed (measured by this test's two runs; docs/sph.md, DISPH): at n = 16, t = 1.25 DISPH's M / M_linear "
                    "is 0.19 against standard SPH's 0.23 (DISPH is ahead over t = 0.3-1.1, 0.70 against 0.33 at "
                    "t = 0.69, and falls behind at the end)")
 def test_disph_runs_ahead_of_standard_sph(standard_16, disph_16):
