@@ -35,6 +35,15 @@ KH_T = 1.5
 
 
 
+
+def _store(out_dir: str, name: str, fig: dict) -> str:
+    """Write the figure's data as OUT_DIR/NAME.json; the path without extension (the .png goes beside it)."""
+    os.makedirs(out_dir, exist_ok=True)
+    base = os.path.join(out_dir, name)
+    with open(base + ".json", "w") as f:
+        json.dump(fig, f)
+    return base
+
 def sod_measures(x, rho, v, P, h, t, x0, gamma=1.4) -> dict:
     """Plateau, velocity noise and contact blip of a Sod run against the exact solution (Toro 2009, ch. 4).
 
@@ -98,10 +107,7 @@ def sod_figure(out_dir: str = "reports", n_left: int = SOD_N) -> str:
            "machine": machine_line(), "unavailable": missing, "exact": {"x": xs.tolist(), "rho": ex[0].tolist(),
                                                                      "v": ex[1].tolist(), "P": ex[2].tolist()},
            "runs": runs}
-    os.makedirs(out_dir, exist_ok=True)
-    base = os.path.join(out_dir, "figure_sod")
-    with open(base + ".json", "w") as f:
-        json.dump(fig, f)
+    base = _store(out_dir, "figure_sod", fig)
     plt = pyplot()
     if plt is not None:
         f, axes = plt.subplots(1, 3, figsize=(14, 4))
@@ -154,10 +160,7 @@ def kh_figure(out_dir: str = "reports", n: int = KH_N, t_end: float = KH_T) -> s
            "machine": machine_line(), "eigen_rate": sigma, "linear": {"t": t_ref.tolist(), "M": m_ref.tolist(),
                                                                    "rate": fit_rate(t_ref, m_ref)},
            "fit_window": list(FIT), "unavailable": missing, "runs": runs}
-    os.makedirs(out_dir, exist_ok=True)
-    base = os.path.join(out_dir, "figure_kh")
-    with open(base + ".json", "w") as f:
-        json.dump(fig, f)
+    base = _store(out_dir, "figure_kh", fig)
     plt = pyplot()
     if plt is not None:
         f, axes = plt.subplots(1, 1 + len(runs), figsize=(5 * (1 + len(runs)), 4.2), squeeze=False)

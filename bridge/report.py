@@ -202,12 +202,17 @@ def write(report: dict, out_dir: str = "reports") -> str:
                                                    if not beaten else
                                                    f"FAST's front runs {beaten} are beaten by a faster, more "
                                                    "accurate Ind run."))
+    return _write(lines, base, _plot, report)
+
+
+
+def _write(lines: list[str], base: str, plot, report: dict) -> str:
+    """BASE.md with the table lines, BASE.png drawn by ``plot(report, base)``; the table."""
     table = "\n".join(lines) + "\n"
     with open(base + ".md", "w") as f:
         f.write(table)
-    _plot(report, base)
+    plot(report, base)
     return table
-
 
 def _plot(report: dict, base: str) -> None:
     """report_SCENE.png: error against wall time, one panel per error, runs with their spread and the fronts."""
@@ -381,11 +386,7 @@ def write_hydro(report: dict, out_dir: str = "reports") -> str:
     for name, why in report["unavailable"].items():
         lines.append("")
         lines.append(f"{name}: {why}; not run.")
-    table = "\n".join(lines) + "\n"
-    with open(base + ".md", "w") as f:
-        f.write(table)
-    _plot_hydro(report, base)
-    return table
+    return _write(lines, base, _plot_hydro, report)
 
 
 def _plot_hydro(report: dict, base: str) -> None:

@@ -9,6 +9,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+# the ``measured`` fixture and ``--measured FILE`` (tests/measured_values.py, docs/validation.md)
+from measured_values import measured, pytest_addoption, pytest_configure, pytest_sessionfinish  # noqa: F401
+
 
 @pytest.fixture(autouse=True)
 def _fp_errors_raise():
@@ -27,53 +30,3 @@ def plummer2000():
 
     return plummer(2000, seed=1)
 
-
-# ---------------------------------------------------------------- measured values (docs/validation.md)
-# A validation test records what it measured with the ``measured`` fixture; run with
-# ``--measured FILE`` (docs/results/regenerate.py job "validation") the session writes every
-# recorded value, keyed by test id, with the machine and commit, and docs/validation.md quotes
-# that file. Without the option the values are dropped: the assertions are the test.
-
-
-def pytest_addoption(parser):
-    parser.addoption("--measured", default=None, metavar="FILE",
-                     help="write the values the validation tests measured to FILE (JSON; docs/validation.md)")
-
-
-def pytest_configure(config):
-    config.measured_values = {}
-
-
-@pytest.fixture
-def measured(request):
-    """``measured(name=value, ...)``: record values this test measured (floats, ints or lists of them)."""
-    store = request.config.measured_values.setdefault(request.node.nodeid, {})
-
-    def record(**values):
-        for k, v in values.items():
-            if isinstance(v, (bool, str)) or np.issubdtype(np.asarray(v).dtype, np.integer):
-                store[k] = np.asarray(v).tolist() if not isinstance(v, (bool, str)) else v
-            else:  # seven significant digits: what a table quotes, without the last bits' noise
-                a = np.asarray(v, dtype=float)
-                store[k] = np.vectorize(lambda x: float(f"{x:.7g}"), otypes=[float])(a).tolist()
-
-    return record
-
-
-def pytest_sessionfinish(session, exitstatus):
-    path = session.config.getoption("--measured")
-    if not path:
-        return
-    if exitstatus != 0:  # a failed run records nothing: the stored file stays the last passing run's
-        print(f"\n--measured: the run failed (exit status {int(exitstatus)}); {path} not written")
-        return
-    import json
-    import sys
-
-    from bridge.bench.machine import provenance
-
-    where = provenance()
-    where["command"] = "python -m pytest " + " ".join(sys.argv[1:])
-    values = {k: v for k, v in sorted(session.config.measured_values.items()) if v}
-    with open(path, "w") as f:
-        json.dump({"provenance": where, "measured": values}, f, indent=1)

@@ -57,3 +57,29 @@ def test_run_json_stores_the_command_machine_kernels_and_commit(tmp_path, monkey
     assert where["command"] == "python -m bridge " + " ".join(argv)
     assert where["machine"] and where["kernels"] in ("scalar", "avx2", "avx512", "neon") and where["threads"] >= 1
     assert set(where) == {"command", "machine", "kernels", "threads", "commit", "load_average", "date"}
+
+
+def _run_measured(tmp_path, body: str):
+    import os
+    import subprocess
+    import sys
+
+    (tmp_path / "test_probe.py").write_text(body)
+    out = tmp_path / "measured.json"
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT / "tests"), os.environ.get("PYTHONPATH", "")]))
+    res = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "measured_values", "-p", "no:cacheprovider",
+                          "--rootdir", str(tmp_path), "--measured", str(out), str(tmp_path / "test_probe.py")],
+                         cwd=tmp_path, env=env, capture_output=True, text=True)
+    return res, out
+
+
+def test_measured_values_are_stored_by_test_id_and_a_failed_run_stores_nothing(tmp_path):
+    # the mechanism behind docs/results/validation.json (tests/measured_values.py)
+    res, out = _run_measured(tmp_path, "def test_a(measured):\n    measured(x=0.123456789, n=[1, 2], ok=True)\n")
+    assert res.returncode == 0, res.stdout + res.stderr
+    data = json.loads(out.read_text())
+    assert data["measured"] == {"test_probe.py::test_a": {"x": 0.1234568, "n": [1, 2], "ok": True}}
+    assert data["provenance"]["machine"] and "--measured" in data["provenance"]["command"]
+    (tmp_path / "failing").mkdir()
+    res, out = _run_measured(tmp_path / "failing", "def test_a(measured):\n    measured(x=1.0)\n    assert False\n")
+    assert res.returncode == 1 and not out.exists()

@@ -280,6 +280,15 @@ class TreeField:
         offset = np.concatenate(([0], cuts, [len(s)])).astype(np.int64)
         return s, perm, offset, self.group_node[gid[offset[:-1]]]
 
+    def point_groups(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Walk groups of arbitrary points (M, 3), M > 0: their octree order and the group offsets into it."""
+        t = _core.octree_build(p, self.group_size, self.threads)
+        offset = np.empty(len(p) + 1, dtype=np.int64)
+        node = np.empty(len(p), dtype=np.int64)
+        gof = np.empty(len(p), dtype=np.int64)
+        ng = _core.tree_groups(t["begin"], t["end"], t["next"], self.group_size, offset, node, gof)
+        return t["order"], offset[: ng + 1].copy()
+
     def field_at(self, points, eps=0.0) -> Field:
         """Field of all tree particles at arbitrary ``points`` (softened with max(eps, eps_j))."""
         p = np.ascontiguousarray(points, dtype=np.float64)
@@ -292,14 +301,9 @@ class TreeField:
         e = _per_particle(eps, len(p), "eps of the points")
         if not (np.isfinite(e).all() and e.min() >= 0):
             raise ParticleError("tree: the points' eps must be finite and >= 0")
-        t = _core.octree_build(p, self.group_size, self.threads)
-        order = t["order"]
-        offset = np.empty(len(p) + 1, dtype=np.int64)
-        node = np.empty(len(p), dtype=np.int64)
-        gof = np.empty(len(p), dtype=np.int64)
-        ng = _core.tree_groups(t["begin"], t["end"], t["next"], self.group_size, offset, node, gof)
+        order, offset = self.point_groups(p)
         tpos = p[order]
-        acc_s, pot_s = self._walk(tpos, e[order].copy(), None, offset[: ng + 1].copy(), None)
+        acc_s, pot_s = self._walk(tpos, e[order].copy(), None, offset, None)
         acc = np.empty_like(acc_s)
         acc[order] = acc_s
         pot = np.empty_like(pot_s)

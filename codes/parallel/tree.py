@@ -247,14 +247,8 @@ def let_field(comm: Comm, tree, targets: np.ndarray | None = None, points: np.nd
         p = np.ascontiguousarray(points, dtype=np.float64)
         gnode, tself = None, None
         if len(p):
-            t = _core.octree_build(p, tree.group_size, tree.threads)
-            order = t["order"]
-            off = np.empty(len(p) + 1, dtype=np.int64)
-            nd = np.empty(len(p), dtype=np.int64)
-            gof = np.empty(len(p), dtype=np.int64)
-            ng = _core.tree_groups(t["begin"], t["end"], t["next"], tree.group_size, off, nd, gof)
-            offset, perm = off[: ng + 1].copy(), order
-            tpos, teps = p[order], np.full(len(p), float(points_eps))
+            perm, offset = tree.point_groups(p)
+            tpos, teps = p[perm], np.full(len(p), float(points_eps))
             boxes = _point_boxes(tpos, teps, offset)
         else:
             perm, boxes = np.zeros(0, dtype=np.int64), np.zeros((0, 7))

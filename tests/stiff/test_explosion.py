@@ -35,8 +35,8 @@ def test_explosion_conserves_energy_under_fast_and_ind_and_both_agree(measured):
     measured(energy_error_fast=err_f, energy_error_ind=err_i,
              **{f"radius_{q}_fast_over_ind": abs(np.percentile(r_f, q) / np.percentile(r_i, q) - 1) for q in (50, 90)})
     assert err_f < tol("fast.injection_energy") and err_i < tol("fast.injection_energy")
-    # the blast's kernel runs on shorter hydro steps than the cold gas around it (whose steps the
-    # gravity ceiling sets), so the limiter and prompt response work across levels
+    # the blast's kernel runs on shorter hydro steps (its Courant steps) than the cold gas around it
+    # (whose steps the gravity ceiling sets): the level contrast the limiter and prompt response act on
     assert deeper_f and deeper_i
     # the cloud's response (radii of the 50% and 90% mass shells) agrees between the integrators
     for q in (50, 90):
