@@ -97,7 +97,7 @@ JOBS = {
                              ("30", "0.15", 45.0))},
     "evrard_profile": Job(("evrard_profile.json",), "docs/results/hydro_validation.md", 20.0,
                           ("docs/results/evrard_profile.py", "5000,30000", "docs/results/evrard_profile.json")),
-    # what the validation tests measured (tests/conftest.py ``measured``; docs/validation.md quotes it)
+    # what the validation tests measured (tests/measured_values.py ``measured``; docs/validation.md quotes it)
     "validation": Job(("validation.json",), "docs/validation.md", 10.0,
                       ("-m", "pytest", "-q", "-p", "no:cacheprovider", "-m", "slow or not slow", "--measured",
                        "docs/results/validation.json", "tests/reference/test_gravity_vs_rebound.py",
